@@ -1,0 +1,241 @@
+//! Accuracy of the integrators on trajectories with analytic answers:
+//! constant rate (closed form), the coning benchmark, world-frame rates, gaps.
+
+mod common;
+
+use common::*;
+use orient_core::integrate::{PropagatorConfig, integrate};
+use orient_core::quat::{Quat, Vec3, mul, quat};
+use orient_core::rotation::{angle_between, from_rotation_vector};
+use orient_core::{GyroFrame, Integrator, Propagator, StepOutcome};
+
+const ALL: [Integrator; 3] = [Integrator::Euler, Integrator::Exp, Integrator::Coning];
+
+fn cfg(integrator: Integrator, frame: GyroFrame) -> PropagatorConfig {
+    PropagatorConfig {
+        integrator,
+        frame,
+        max_gap_ns: u64::MAX,
+    }
+}
+
+/// Integrates the coning motion sampled at `times` from the true start and
+/// returns the final attitude error (rad).
+fn coning_error(integrator: Integrator, times: &[u64]) -> f64 {
+    let (om, beta) = (2.0 * std::f64::consts::PI, 10f64.to_radians());
+    let samples: Vec<(u64, Vec3)> = times
+        .iter()
+        .map(|&t| (t, coning_body_rate(om, beta, t as f64 * 1e-9)))
+        .collect();
+    let q0 = coning_attitude(om, beta, 0.0);
+    let q = integrate(q0, cfg(integrator, GyroFrame::Body), &samples);
+    let t_end = *times.last().unwrap() as f64 * 1e-9;
+    angle_between(&q, &coning_attitude(om, beta, t_end))
+}
+
+fn check_coning(integrator: Integrator, hz: f64, jitter: f64, max_err: f64, min_err: f64) {
+    let times = sample_times(hz, 60.0, jitter, 7);
+    let err = coning_error(integrator, &times);
+    assert!(
+        err < max_err && err >= min_err,
+        "{integrator:?} at {hz} Hz, jitter {jitter}: error {err:e} rad, expected in [{min_err:e}, {max_err:e})"
+    );
+}
+
+#[test]
+fn coning_closed_form_rate_matches_numeric_derivative() {
+    let (om, beta) = (2.0 * std::f64::consts::PI, 10f64.to_radians());
+    for &t in &[0.0, 0.13, 0.5, 7.77] {
+        let a = coning_body_rate(om, beta, t);
+        let n = numeric_body_rate(|s| coning_attitude(om, beta, s), t);
+        assert!((a - n).norm() < 1e-8, "t={t}: closed {a:?} numeric {n:?}");
+    }
+}
+
+#[test]
+fn coning_benchmark_uniform_100hz() {
+    // The contract's bounds: coning < 1e-5 rad; exp and euler about 1.9e-3.
+    check_coning(Integrator::Coning, 100.0, 0.0, 1e-5, 0.0);
+    check_coning(Integrator::Exp, 100.0, 0.0, 2.2e-3, 1.6e-3);
+    check_coning(Integrator::Euler, 100.0, 0.0, 2.2e-3, 1.6e-3);
+}
+
+#[test]
+fn coning_benchmark_jittered_100hz() {
+    for seed in [1, 2, 3] {
+        let times = sample_times(100.0, 60.0, 0.2, seed);
+        let err = coning_error(Integrator::Coning, &times);
+        assert!(
+            err < 2e-5,
+            "seed {seed}: coning error {err:e} rad with ±20 % jitter"
+        );
+        let err = coning_error(Integrator::Exp, &times);
+        assert!(
+            err > 1e-3,
+            "seed {seed}: exp error {err:e} should show the coning drift"
+        );
+    }
+}
+
+#[test]
+fn coning_benchmark_1khz() {
+    check_coning(Integrator::Coning, 1000.0, 0.0, 1e-8, 0.0);
+    check_coning(Integrator::Exp, 1000.0, 0.0, 3e-4, 1e-5);
+}
+
+#[test]
+fn constant_rate_matches_closed_form() {
+    // q(t) = q0 ⊗ exp(½ ω t) for a body rate held constant.
+    let q0 = orient_core::quat::normalize(&quat(0.1, -0.3, 0.2, 0.9)).unwrap();
+    let w = Vec3::new(0.7, -1.3, 2.1);
+    for hz in [100.0, 1000.0] {
+        let times = sample_times(hz, 10.0, 0.2, 11);
+        let samples: Vec<(u64, Vec3)> = times.iter().map(|&t| (t, w)).collect();
+        let t_end = *times.last().unwrap() as f64 * 1e-9;
+        let truth = mul(&q0, &from_rotation_vector(&(w * t_end)));
+        for integ in ALL {
+            let q = integrate(q0, cfg(integ, GyroFrame::Body), &samples);
+            let err = angle_between(&q, &truth);
+            let tol = if integ == Integrator::Euler {
+                0.1
+            } else {
+                1e-12 * (hz / 100.0) * 10.0
+            };
+            assert!(err < tol, "{integ:?} {hz} Hz: {err:e}");
+        }
+        // exp and coning agree with each other to 1e-12 per the contract.
+        let a = integrate(q0, cfg(Integrator::Exp, GyroFrame::Body), &samples);
+        let b = integrate(q0, cfg(Integrator::Coning, GyroFrame::Body), &samples);
+        assert!(
+            (a.coords - b.coords).norm() < 1e-12,
+            "exp {a:?} coning {b:?}"
+        );
+    }
+}
+
+#[test]
+fn world_frame_rate_multiplies_on_the_left() {
+    // The coning motion's world-frame rate is R ω_b; integrating it with
+    // gyro_frame = world must give the same trajectory.
+    let (om, beta) = (2.0 * std::f64::consts::PI, 10f64.to_radians());
+    let times = sample_times(100.0, 20.0, 0.2, 5);
+    let samples: Vec<(u64, Vec3)> = times
+        .iter()
+        .map(|&t| {
+            let s = t as f64 * 1e-9;
+            let q = coning_attitude(om, beta, s);
+            (
+                t,
+                orient_core::rotation::rotate(&q, &coning_body_rate(om, beta, s)),
+            )
+        })
+        .collect();
+    let t_end = *times.last().unwrap() as f64 * 1e-9;
+    let truth = coning_attitude(om, beta, t_end);
+    let q0 = coning_attitude(om, beta, 0.0);
+    let err = angle_between(
+        &integrate(q0, cfg(Integrator::Coning, GyroFrame::World), &samples),
+        &truth,
+    );
+    assert!(err < 1e-5, "world-frame coning error {err:e}");
+    // Using the body formula on world rates is wrong: the check can fail.
+    let wrong = angle_between(
+        &integrate(q0, cfg(Integrator::Coning, GyroFrame::Body), &samples),
+        &truth,
+    );
+    assert!(
+        wrong > 1e-3,
+        "body formula on world rates should be off, got {wrong:e}"
+    );
+    for integ in [Integrator::Euler, Integrator::Exp] {
+        let err = angle_between(
+            &integrate(q0, cfg(integ, GyroFrame::World), &samples),
+            &truth,
+        );
+        assert!(err < 2e-2, "{integ:?} world: {err:e}");
+    }
+}
+
+#[test]
+fn first_sample_only_sets_the_clock_and_gaps_hold() {
+    let q0 = quat(0.0, 0.0, 0.0, 1.0);
+    let mut p = Propagator::new(
+        q0,
+        PropagatorConfig {
+            integrator: Integrator::Coning,
+            frame: GyroFrame::Body,
+            max_gap_ns: 1_000_000_000,
+        },
+    );
+    let w = Vec3::new(0.0, 0.0, 1.0);
+    assert_eq!(p.step(5_000, w), Ok(StepOutcome::Started));
+    assert_eq!(p.attitude(), q0);
+    assert_eq!(p.body_angular_acceleration(), Vec3::zeros());
+    assert_eq!(p.step(5_000 + 500_000_000, w), Ok(StepOutcome::Integrated));
+    let held = p.attitude();
+    assert!((angle_between(&held, &from_rotation_vector(&(w * 0.5)))) < 1e-12);
+    // A 2 s gap: attitude held, clock restarted.
+    let t_gap = 5_000 + 2_500_000_000;
+    assert_eq!(p.step(t_gap, w * 3.0), Ok(StepOutcome::Gap));
+    assert_eq!(p.attitude(), held);
+    assert_eq!(p.last_t_ns(), Some(t_gap));
+    assert_eq!(
+        p.body_angular_acceleration(),
+        Vec3::zeros(),
+        "one sample since restart"
+    );
+    // Non-increasing time is refused and changes nothing.
+    let before = p.clone();
+    assert!(p.step(t_gap, w).is_err());
+    assert!(p.step(t_gap - 1, w).is_err());
+    assert_eq!(p, before);
+}
+
+#[test]
+fn sign_is_never_flipped_over_many_turns() {
+    // Ten full turns: w goes negative (q and −q are the same rotation); the
+    // integrator must follow continuously rather than flip to w ≥ 0.
+    let w = Vec3::new(0.0, 0.0, 2.0 * std::f64::consts::PI);
+    let mut p = Propagator::new(
+        quat(0.0, 0.0, 0.0, 1.0),
+        cfg(Integrator::Coning, GyroFrame::Body),
+    );
+    let mut prev: Quat = p.attitude();
+    for k in 0..=1000u64 {
+        p.step(k * 10_000_000, w).unwrap();
+        let q = p.attitude();
+        assert!(prev.coords.dot(&q.coords) > 0.99, "jump at step {k}");
+        assert!((q.norm() - 1.0).abs() < 1e-15, "norm {} at {k}", q.norm());
+        prev = q;
+    }
+    // After 10 s at 1 turn/s the quaternion is +1 (an even number of turns).
+    assert!((p.attitude().coords.w - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn angular_acceleration_is_exact_for_linear_ramp() {
+    let w0 = Vec3::new(0.2, -0.1, 0.5);
+    let a = Vec3::new(0.3, 1.5, -0.7);
+    for frame in [GyroFrame::Body, GyroFrame::World] {
+        let mut p = Propagator::new(quat(0.2, 0.1, -0.3, 0.9), cfg(Integrator::Coning, frame));
+        let times = sample_times(200.0, 1.0, 0.2, 3);
+        for (i, &t) in times.iter().enumerate() {
+            p.step(t, w0 + a * (t as f64 * 1e-9)).unwrap();
+            let got = p.body_angular_acceleration();
+            let want = match frame {
+                GyroFrame::Body => a,
+                GyroFrame::World => {
+                    orient_core::rotation::rotate(&orient_core::quat::conj(&p.attitude()), &a)
+                }
+            };
+            if i == 0 {
+                assert_eq!(got, Vec3::zeros());
+            } else {
+                assert!(
+                    (got - want).norm() < 1e-7 * (1.0 + a.norm()),
+                    "{frame:?} sample {i}: {got:?} vs {want:?}"
+                );
+            }
+        }
+    }
+}
