@@ -1,0 +1,279 @@
+//! Stream configuration in two stages: [`RawStreamConfig`] as the user wrote it
+//! (every field optional) and [`StreamConfig`], validated, with defaults filled
+//! in, whose fields cannot hold a bad value.
+
+use crate::error::ConfigError;
+use orient_core::quat::{Quat, Vec3, from_xyzw, normalize, to_xyzw};
+use orient_core::{GyroFrame, Integrator};
+
+/// The largest `max_rate` accepted, rad/s (≈ 1,600 turns per second: beyond
+/// any MEMS gyro's range, and small enough that `max_rate · max_gap_s` stays
+/// a sane rotation per step).
+pub const MAX_RATE_LIMIT: f64 = 1.0e4;
+/// The longest `history_s` accepted, s. Memory per stream grows with
+/// `history_s × sample rate` (64 bytes a sample): see ARCHITECTURE.md.
+pub const MAX_HISTORY_S: f64 = 3600.0;
+/// The longest `max_gap_s` accepted, s (one day).
+pub const MAX_GAP_LIMIT_S: f64 = 86_400.0;
+
+/// The body's point of interest, as the user wrote it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RawBody {
+    /// kg.
+    pub mass: Option<f64>,
+    /// Body coordinates, m.
+    pub point: Option<[f64; 3]>,
+    /// Velocity relative to the body, body coordinates, m/s.
+    pub point_velocity: Option<[f64; 3]>,
+}
+
+/// A stream's configuration as the user wrote it (`PUT /v1/streams/{id}`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RawStreamConfig {
+    /// `[x, y, z, w]`, normalised on validation.
+    pub initial_attitude: Option<[f64; 4]>,
+    /// Frame of the gyro rate (default body).
+    pub gyro_frame: Option<GyroFrame>,
+    /// Integrator (default coning).
+    pub integrator: Option<Integrator>,
+    /// rad/s (default 100).
+    pub max_rate: Option<f64>,
+    /// s (default 1).
+    pub max_gap_s: Option<f64>,
+    /// s (default 10).
+    pub history_s: Option<f64>,
+    /// Body parameters (defaults: 1 kg at the origin, at rest).
+    pub body: Option<RawBody>,
+}
+
+/// Validated body parameters: finite, mass ≥ 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Body {
+    /// kg, finite and ≥ 0.
+    pub mass_kg: f64,
+    /// Body coordinates, m, finite.
+    pub point_m: Vec3,
+    /// Velocity relative to the body, m/s, finite.
+    pub point_velocity_mps: Vec3,
+}
+
+impl Default for Body {
+    fn default() -> Self {
+        Self {
+            mass_kg: 1.0,
+            point_m: Vec3::zeros(),
+            point_velocity_mps: Vec3::zeros(),
+        }
+    }
+}
+
+impl Body {
+    /// Applies a patch (any subset of fields) to a copy of `self`, validated.
+    pub fn patched(&self, p: &RawBody) -> Result<Self, ConfigError> {
+        let mass_kg = match p.mass {
+            None => self.mass_kg,
+            Some(m) if m.is_finite() && m >= 0.0 => m,
+            Some(m) => {
+                return Err(ConfigError::OutOfRange {
+                    field: "body.mass",
+                    value: m,
+                    allowed: "finite and >= 0 kg",
+                });
+            }
+        };
+        Ok(Self {
+            mass_kg,
+            point_m: finite_vec("body.point", p.point)?.unwrap_or(self.point_m),
+            point_velocity_mps: finite_vec("body.point_velocity", p.point_velocity)?
+                .unwrap_or(self.point_velocity_mps),
+        })
+    }
+}
+
+fn finite_vec(field: &'static str, v: Option<[f64; 3]>) -> Result<Option<Vec3>, ConfigError> {
+    match v {
+        None => Ok(None),
+        Some(a) if a.iter().all(|x| x.is_finite()) => Ok(Some(Vec3::from(a))),
+        Some(value) => Err(ConfigError::NonFiniteVector { field, value }),
+    }
+}
+
+/// A validated stream configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StreamConfig {
+    /// Unit quaternion the stream starts (and restarts on replace) at.
+    pub initial_attitude: Quat,
+    /// Frame of the gyro rate.
+    pub gyro_frame: GyroFrame,
+    /// Integrator.
+    pub integrator: Integrator,
+    /// rad/s, in (0, [`MAX_RATE_LIMIT`]]; a sample with a larger |rate| is rejected.
+    pub max_rate: f64,
+    /// s, in (0, one day]; a longer interval is a gap.
+    pub max_gap_s: f64,
+    /// s, in [0, [`MAX_HISTORY_S`]]; how far back time queries reach.
+    pub history_s: f64,
+    /// Body parameters for the fictitious forces.
+    pub body: Body,
+}
+
+impl Default for StreamConfig {
+    fn default() -> Self {
+        Self {
+            initial_attitude: orient_core::quat::identity(),
+            gyro_frame: GyroFrame::Body,
+            integrator: Integrator::Coning,
+            max_rate: 100.0,
+            max_gap_s: 1.0,
+            history_s: 10.0,
+            body: Body::default(),
+        }
+    }
+}
+
+fn in_range(
+    field: &'static str,
+    v: Option<f64>,
+    default: f64,
+    ok: impl Fn(f64) -> bool,
+    allowed: &'static str,
+) -> Result<f64, ConfigError> {
+    match v {
+        None => Ok(default),
+        Some(x) if x.is_finite() && ok(x) => Ok(x),
+        Some(value) => Err(ConfigError::OutOfRange {
+            field,
+            value,
+            allowed,
+        }),
+    }
+}
+
+impl StreamConfig {
+    /// Validates a raw configuration, filling in defaults.
+    pub fn validate(raw: &RawStreamConfig) -> Result<Self, ConfigError> {
+        let d = Self::default();
+        let initial_attitude = match raw.initial_attitude {
+            None => d.initial_attitude,
+            Some(a) if !a.iter().all(|x| x.is_finite()) => {
+                return Err(ConfigError::InvalidAttitude {
+                    value: a,
+                    reason: "is not finite",
+                });
+            }
+            Some(a) => normalize(&from_xyzw(a)).ok_or(ConfigError::InvalidAttitude {
+                value: a,
+                reason: "is zero",
+            })?,
+        };
+        Ok(Self {
+            initial_attitude,
+            gyro_frame: raw.gyro_frame.unwrap_or(d.gyro_frame),
+            integrator: raw.integrator.unwrap_or(d.integrator),
+            max_rate: in_range(
+                "max_rate",
+                raw.max_rate,
+                d.max_rate,
+                |x| x > 0.0 && x <= MAX_RATE_LIMIT,
+                "> 0 and <= 10000 rad/s",
+            )?,
+            max_gap_s: in_range(
+                "max_gap_s",
+                raw.max_gap_s,
+                d.max_gap_s,
+                |x| x > 0.0 && x <= MAX_GAP_LIMIT_S,
+                "> 0 and <= 86400 s",
+            )?,
+            history_s: in_range(
+                "history_s",
+                raw.history_s,
+                d.history_s,
+                |x| (0.0..=MAX_HISTORY_S).contains(&x),
+                ">= 0 and <= 3600 s",
+            )?,
+            body: d.body.patched(&raw.body.unwrap_or_default())?,
+        })
+    }
+
+    /// `max_gap_s` in ns (rounded down).
+    #[must_use]
+    pub fn max_gap_ns(&self) -> u64 {
+        (self.max_gap_s * 1e9) as u64
+    }
+
+    /// `history_s` in ns (rounded down).
+    #[must_use]
+    pub fn history_ns(&self) -> u64 {
+        (self.history_s * 1e9) as u64
+    }
+
+    /// The initial attitude as `[x, y, z, w]`.
+    #[must_use]
+    pub fn initial_attitude_xyzw(&self) -> [f64; 4] {
+        to_xyzw(&self.initial_attitude)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_and_normalisation() {
+        let c = StreamConfig::validate(&RawStreamConfig::default()).unwrap();
+        assert_eq!(c, StreamConfig::default());
+        let c = StreamConfig::validate(&RawStreamConfig {
+            initial_attitude: Some([0.0, 0.0, 0.0, 2.0]),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(c.initial_attitude_xyzw(), [0.0, 0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn rejections() {
+        let bad = [
+            RawStreamConfig {
+                initial_attitude: Some([0.0; 4]),
+                ..Default::default()
+            },
+            RawStreamConfig {
+                initial_attitude: Some([f64::NAN, 0.0, 0.0, 1.0]),
+                ..Default::default()
+            },
+            RawStreamConfig {
+                max_rate: Some(0.0),
+                ..Default::default()
+            },
+            RawStreamConfig {
+                max_rate: Some(f64::INFINITY),
+                ..Default::default()
+            },
+            RawStreamConfig {
+                max_gap_s: Some(-1.0),
+                ..Default::default()
+            },
+            RawStreamConfig {
+                history_s: Some(1e9),
+                ..Default::default()
+            },
+            RawStreamConfig {
+                body: Some(RawBody {
+                    mass: Some(-1.0),
+                    ..Default::default()
+                }),
+                ..Default::default()
+            },
+            RawStreamConfig {
+                body: Some(RawBody {
+                    point: Some([0.0, f64::NAN, 0.0]),
+                    ..Default::default()
+                }),
+                ..Default::default()
+            },
+        ];
+        for raw in bad {
+            assert!(StreamConfig::validate(&raw).is_err(), "{raw:?}");
+        }
+    }
+}

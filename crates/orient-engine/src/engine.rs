@@ -1,0 +1,359 @@
+//! The registry of streams: sharded maps of per-stream mutexes, the
+//! shared-memory key index, dirty tracking for persistence, and sinks.
+
+use crate::config::{RawBody, RawStreamConfig, StreamConfig};
+use crate::error::{CreateError, HistoryError, IngestError, NotFound};
+use crate::id::{StreamId, shm_key_for};
+use crate::sink::{Sink, Update};
+use crate::stream::{AttitudeView, IngestOk, Sample, Stream, StreamSnapshot, StreamView};
+use parking_lot::{Mutex, RwLock};
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Engine-wide limits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EngineConfig {
+    /// Most streams held at once (memory bound; see ARCHITECTURE.md).
+    pub max_streams: usize,
+    /// Most samples in one batch (the contract's 100,000).
+    pub max_batch: usize,
+    /// Number of registry shards (rounded up to a power of two).
+    pub shards: usize,
+}
+
+impl Default for EngineConfig {
+    fn default() -> Self {
+        Self {
+            max_streams: 1_000_000,
+            max_batch: 100_000,
+            shards: 64,
+        }
+    }
+}
+
+/// A stream in the registry: its state behind a mutex, plus a dirty flag that
+/// persistence swaps without taking the lock.
+struct Cell {
+    /// Set on every change; cleared by [`Engine::take_dirty`].
+    dirty: AtomicBool,
+    stream: Mutex<Stream>,
+}
+
+type Shard = RwLock<HashMap<Arc<str>, Arc<Cell>>>;
+
+/// Whether a create replaced an existing stream.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Persisted {
+    /// A new stream.
+    Created,
+    /// An existing stream was reset to the new configuration.
+    Replaced,
+}
+
+/// The stream registry. Cheap to share (`Arc<Engine>`); every method takes
+/// `&self` and is safe to call from any thread.
+pub struct Engine {
+    config: EngineConfig,
+    shards: Box<[Shard]>,
+    mask: usize,
+    /// shm_key → stream; written on create/delete, read by shared-memory ingest.
+    by_key: RwLock<HashMap<u64, Arc<Cell>>>,
+    /// Ids deleted since the last [`Engine::take_deleted`] (for persistence).
+    deleted: Mutex<Vec<String>>,
+    sinks: Vec<Arc<dyn Sink>>,
+    /// Serialises create/delete so the stream count and key index stay exact.
+    admin: Mutex<usize>,
+}
+
+impl std::fmt::Debug for Engine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Engine")
+            .field("config", &self.config)
+            .field("streams", &self.len())
+            .finish_non_exhaustive()
+    }
+}
+
+fn shard_hash(id: &str) -> usize {
+    // FNV-1a again: cheap, and ids are short.
+    shm_key_for(id, 0) as usize
+}
+
+impl Engine {
+    /// An empty engine with `sinks` receiving every update.
+    #[must_use]
+    pub fn new(config: EngineConfig, sinks: Vec<Arc<dyn Sink>>) -> Self {
+        let n = config.shards.max(1).next_power_of_two();
+        Self {
+            config,
+            shards: (0..n).map(|_| RwLock::new(HashMap::new())).collect(),
+            mask: n - 1,
+            by_key: RwLock::new(HashMap::new()),
+            deleted: Mutex::new(Vec::new()),
+            sinks,
+            admin: Mutex::new(0),
+        }
+    }
+
+    /// The engine's limits.
+    #[must_use]
+    pub fn config(&self) -> &EngineConfig {
+        &self.config
+    }
+
+    fn shard(&self, id: &str) -> &Shard {
+        &self.shards[shard_hash(id) & self.mask]
+    }
+
+    fn cell(&self, id: &str) -> Result<Arc<Cell>, NotFound> {
+        self.shard(id)
+            .read()
+            .get(id)
+            .cloned()
+            .ok_or_else(|| NotFound(id.to_string()))
+    }
+
+    /// Number of streams.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        *self.admin.lock()
+    }
+
+    /// Whether there are no streams.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Creates the stream `id`, or replaces (resets) it if it exists. Its
+    /// shm_key is kept on replace.
+    pub fn put(
+        &self,
+        id: &StreamId,
+        raw: &RawStreamConfig,
+    ) -> Result<(StreamView, Persisted), CreateError> {
+        let config = StreamConfig::validate(raw)?;
+        let mut count = self.admin.lock();
+        if let Ok(cell) = self.cell(id.as_str()) {
+            let mut s = cell.stream.lock();
+            let key = s.shm_key;
+            *s = Stream::new(id.arc().clone(), key, config);
+            cell.dirty.store(true, Ordering::Release);
+            let view = s.view();
+            drop(s);
+            for sink in &self.sinks {
+                sink.on_removed(id.as_str(), key);
+            }
+            return Ok((view, Persisted::Replaced));
+        }
+        if *count >= self.config.max_streams {
+            return Err(CreateError::TooManyStreams {
+                max: self.config.max_streams,
+            });
+        }
+        let key = {
+            let keys = self.by_key.read();
+            (0u64..)
+                .map(|salt| shm_key_for(id.as_str(), salt))
+                .find(|k| !keys.contains_key(k))
+                .unwrap_or_default()
+        };
+        let stream = Stream::new(id.arc().clone(), key, config);
+        let view = stream.view();
+        self.insert(stream, &mut count);
+        Ok((view, Persisted::Created))
+    }
+
+    fn insert(&self, stream: Stream, count: &mut usize) {
+        let id = stream.id.clone();
+        let key = stream.shm_key;
+        let cell = Arc::new(Cell {
+            dirty: AtomicBool::new(true),
+            stream: Mutex::new(stream),
+        });
+        self.by_key.write().insert(key, cell.clone());
+        if self.shard(&id).write().insert(id, cell).is_none() {
+            *count += 1;
+        }
+    }
+
+    /// Restores a stream from a snapshot (replacing one of the same id). Used at
+    /// start-up by persistence; the restored stream is not marked dirty.
+    pub fn restore(&self, snap: StreamSnapshot) {
+        let mut count = self.admin.lock();
+        let stream = Stream::restore(snap);
+        if let Ok(old) = self.cell(&stream.id) {
+            self.by_key.write().remove(&old.stream.lock().shm_key);
+        }
+        let id = stream.id.clone();
+        self.insert(stream, &mut count);
+        if let Ok(cell) = self.cell(&id) {
+            cell.dirty.store(false, Ordering::Release);
+        }
+    }
+
+    /// Deletes a stream.
+    pub fn delete(&self, id: &str) -> Result<(), NotFound> {
+        let mut count = self.admin.lock();
+        let cell = self
+            .shard(id)
+            .write()
+            .remove(id)
+            .ok_or_else(|| NotFound(id.to_string()))?;
+        *count -= 1;
+        let key = cell.stream.lock().shm_key;
+        self.by_key.write().remove(&key);
+        self.deleted.lock().push(id.to_string());
+        drop(count);
+        for sink in &self.sinks {
+            sink.on_removed(id, key);
+        }
+        Ok(())
+    }
+
+    /// Changes the body parameters without resetting the attitude.
+    pub fn patch_body(
+        &self,
+        id: &str,
+        patch: &RawBody,
+    ) -> Result<StreamView, crate::error::PatchError> {
+        let cell = self.cell(id)?;
+        let mut s = cell.stream.lock();
+        s.config.body = s.config.body.patched(patch)?;
+        cell.dirty.store(true, Ordering::Release);
+        let view = s.view();
+        let att = s.attitude();
+        drop(s);
+        self.notify(id, view.shm_key, &att);
+        Ok(view)
+    }
+
+    /// Applies a batch atomically (see the contract): all of it, or — on any
+    /// invalid sample — nothing (only the rejection counter moves).
+    pub fn ingest(&self, id: &str, samples: &[Sample]) -> Result<IngestOk, IngestError> {
+        let cell = self.cell(id)?;
+        self.ingest_cell(&cell, samples)
+    }
+
+    /// As [`Engine::ingest`], addressing the stream by its shared-memory key.
+    pub fn ingest_by_key(&self, shm_key: u64, samples: &[Sample]) -> Result<IngestOk, IngestError> {
+        let cell = self
+            .by_key
+            .read()
+            .get(&shm_key)
+            .cloned()
+            .ok_or_else(|| NotFound(format!("shm_key {shm_key}")))?;
+        self.ingest_cell(&cell, samples)
+    }
+
+    fn ingest_cell(&self, cell: &Cell, samples: &[Sample]) -> Result<IngestOk, IngestError> {
+        let mut s = cell.stream.lock();
+        let ok = s.ingest(samples, self.config.max_batch)?;
+        cell.dirty.store(true, Ordering::Release);
+        if self.sinks.is_empty() || samples.is_empty() {
+            return Ok(ok);
+        }
+        let att = s.attitude();
+        let (id, key) = (s.id.clone(), s.shm_key);
+        drop(s);
+        self.notify(&id, key, &att);
+        Ok(ok)
+    }
+
+    fn notify(&self, id: &str, shm_key: u64, a: &AttitudeView) {
+        let u = Update {
+            id,
+            shm_key,
+            t_ns: a.t_ns,
+            attitude: a.attitude,
+            body_rate: a.body_rate,
+            body_angular_acceleration: a.body_angular_acceleration,
+            samples: a.samples,
+            body: a.body,
+        };
+        for sink in &self.sinks {
+            sink.on_update(&u);
+        }
+    }
+
+    /// The stream's description.
+    pub fn view(&self, id: &str) -> Result<StreamView, NotFound> {
+        Ok(self.cell(id)?.stream.lock().view())
+    }
+
+    /// The id of the stream with this shared-memory key.
+    #[must_use]
+    pub fn id_for_key(&self, shm_key: u64) -> Option<Arc<str>> {
+        self.by_key
+            .read()
+            .get(&shm_key)
+            .map(|c| c.stream.lock().id.clone())
+    }
+
+    /// Every stream's description, sorted by id.
+    #[must_use]
+    pub fn list(&self) -> Vec<StreamView> {
+        let mut v: Vec<StreamView> = self
+            .shards
+            .iter()
+            .flat_map(|sh| {
+                let cells: Vec<Arc<Cell>> = sh.read().values().cloned().collect();
+                cells.into_iter().map(|c| c.stream.lock().view())
+            })
+            .collect();
+        v.sort_by(|a, b| a.id.cmp(&b.id));
+        v
+    }
+
+    /// The current attitude.
+    pub fn attitude(&self, id: &str) -> Result<AttitudeView, NotFound> {
+        Ok(self.cell(id)?.stream.lock().attitude())
+    }
+
+    /// The attitude at a past time `t_ns`, from the kept history.
+    pub fn attitude_at(&self, id: &str, t_ns: u64) -> Result<AttitudeView, HistoryError> {
+        self.cell(id)?.stream.lock().attitude_at(t_ns)
+    }
+
+    /// A snapshot of one stream (consistent: taken under its lock).
+    pub fn snapshot(&self, id: &str) -> Result<StreamSnapshot, NotFound> {
+        Ok(self.cell(id)?.stream.lock().snapshot())
+    }
+
+    /// Snapshots of every stream changed since the last call, clearing their
+    /// dirty flags. A stream changed while this runs is either included or stays
+    /// dirty for the next call; nothing is lost.
+    #[must_use]
+    pub fn take_dirty(&self) -> Vec<StreamSnapshot> {
+        let mut out = Vec::new();
+        for sh in self.shards.iter() {
+            let cells: Vec<Arc<Cell>> = sh
+                .read()
+                .values()
+                .filter(|c| c.dirty.load(Ordering::Acquire))
+                .cloned()
+                .collect();
+            for c in cells {
+                let s = c.stream.lock();
+                // Cleared under the lock: a later change sets it again after us.
+                c.dirty.store(false, Ordering::Release);
+                out.push(s.snapshot());
+            }
+        }
+        out
+    }
+
+    /// Marks a stream dirty again (persistence failed to write it).
+    pub fn mark_dirty(&self, id: &str) {
+        if let Ok(c) = self.cell(id) {
+            c.dirty.store(true, Ordering::Release);
+        }
+    }
+
+    /// Ids deleted since the last call.
+    #[must_use]
+    pub fn take_deleted(&self) -> Vec<String> {
+        std::mem::take(&mut *self.deleted.lock())
+    }
+}

@@ -1,0 +1,37 @@
+//! The synchronous output trait through which transports learn of updates.
+
+use crate::config::Body;
+use orient_core::quat::{Quat, Vec3};
+
+/// One stream's state right after an accepted batch (or a body patch).
+#[derive(Debug, Clone, Copy)]
+pub struct Update<'a> {
+    /// Stream id.
+    pub id: &'a str,
+    /// Its shared-memory key.
+    pub shm_key: u64,
+    /// Newest sample time (`None` only for a patch before any sample).
+    pub t_ns: Option<u64>,
+    /// Attitude, body → world.
+    pub attitude: Quat,
+    /// Body rate, body coordinates, rad/s.
+    pub body_rate: Vec3,
+    /// Its derivative, rad/s².
+    pub body_angular_acceleration: Vec3,
+    /// Samples accepted since create/replace.
+    pub samples: u64,
+    /// Body parameters.
+    pub body: Body,
+}
+
+/// Receives updates from the engine. Called synchronously on the ingesting
+/// thread after the stream's lock is released, once per accepted batch, so an
+/// implementation must be quick and must not block: hand the update to a
+/// channel, a `watch`, or a lock-free slot, and return. It must not call back
+/// into the engine's write methods.
+pub trait Sink: Send + Sync {
+    /// A stream changed.
+    fn on_update(&self, update: &Update<'_>);
+    /// A stream was deleted (or replaced: `on_update` follows on its next batch).
+    fn on_removed(&self, _id: &str, _shm_key: u64) {}
+}

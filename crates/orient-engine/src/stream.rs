@@ -1,0 +1,275 @@
+//! One stream: configuration, propagator, history and counters, with the
+//! contract's batch semantics (validate everything, then apply).
+
+use crate::config::{Body, StreamConfig};
+use crate::error::{HistoryError, IngestError, RejectReason};
+use crate::history::{History, HistoryEntry};
+use orient_core::integrate::{PropagatorConfig, PropagatorState};
+use orient_core::quat::{Quat, Vec3};
+use orient_core::{Propagator, StepOutcome};
+use std::sync::Arc;
+
+/// One gyro sample: time (ns, strictly increasing per stream) and rate
+/// (rad/s, in the stream's `gyro_frame`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// ns, any epoch.
+    pub t_ns: u64,
+    /// rad/s `[x, y, z]`.
+    pub gyro: [f64; 3],
+}
+
+/// A stream's counters since it was created or last replaced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Counters {
+    /// Samples accepted (= the attitude document's `samples`).
+    pub accepted: u64,
+    /// Samples rejected, by [`RejectReason`] (index: `RejectReason::ALL`): every
+    /// sample of a rejected batch counts under the batch's reason.
+    pub rejected: [u64; RejectReason::ALL.len()],
+    /// Intervals longer than `max_gap_s` (attitude held across them).
+    pub gaps: u64,
+}
+
+impl Counters {
+    /// `(reason, count)` pairs, all reasons, in a stable order.
+    pub fn rejected_by_reason(&self) -> impl Iterator<Item = (RejectReason, u64)> + '_ {
+        RejectReason::ALL
+            .iter()
+            .map(|&r| (r, self.rejected[r.index()]))
+    }
+}
+
+/// The outcome of an accepted batch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IngestOk {
+    /// Samples applied (the whole batch).
+    pub accepted: usize,
+    /// The newest sample time, `None` for an empty batch on a fresh stream.
+    pub t_ns: Option<u64>,
+    /// The attitude after the batch.
+    pub attitude: Quat,
+    /// Gaps found in this batch.
+    pub gaps: u64,
+}
+
+/// The current (or a past) attitude of a stream, with what a reader needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeView {
+    /// Newest (or requested) sample time; `None` before the first sample.
+    pub t_ns: Option<u64>,
+    /// Attitude, body → world, unit norm.
+    pub attitude: Quat,
+    /// Body rate, body coordinates, rad/s.
+    pub body_rate: Vec3,
+    /// Derivative of the body rate at the newest sample, rad/s² (zero for past queries
+    /// — the history keeps attitude and rate only).
+    pub body_angular_acceleration: Vec3,
+    /// Samples accepted since create/replace, up to `t_ns`.
+    pub samples: u64,
+    /// The body parameters (for forces).
+    pub body: Body,
+}
+
+/// A stream's description: id, config, key, counters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamView {
+    /// The id.
+    pub id: Arc<str>,
+    /// The shared-memory key (stable for the stream's life and across restarts).
+    pub shm_key: u64,
+    /// The validated configuration (with the current body).
+    pub config: StreamConfig,
+    /// Counters since create/replace.
+    pub counters: Counters,
+    /// The newest sample time.
+    pub t_ns: Option<u64>,
+}
+
+/// Everything about a stream, as plain data: what persistence writes and
+/// [`crate::Engine::restore`] reads back. Restoring a snapshot gives a stream
+/// that continues exactly as the original would have.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamSnapshot {
+    /// The id.
+    pub id: String,
+    /// The shared-memory key.
+    pub shm_key: u64,
+    /// Configuration (with the current body).
+    pub config: StreamConfig,
+    /// The propagator's dynamic state.
+    pub propagator: PropagatorState,
+    /// Counters.
+    pub counters: Counters,
+    /// The kept history, oldest first.
+    pub history: Vec<HistoryEntry>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Stream {
+    pub id: Arc<str>,
+    pub shm_key: u64,
+    pub config: StreamConfig,
+    pub prop: Propagator,
+    pub counters: Counters,
+    pub history: History,
+}
+
+fn prop_config(c: &StreamConfig) -> PropagatorConfig {
+    PropagatorConfig {
+        integrator: c.integrator,
+        frame: c.gyro_frame,
+        max_gap_ns: c.max_gap_ns(),
+    }
+}
+
+impl Stream {
+    pub fn new(id: Arc<str>, shm_key: u64, config: StreamConfig) -> Self {
+        Self {
+            id,
+            shm_key,
+            config,
+            prop: Propagator::new(config.initial_attitude, prop_config(&config)),
+            counters: Counters::default(),
+            history: History::default(),
+        }
+    }
+
+    pub fn restore(s: StreamSnapshot) -> Self {
+        Self {
+            id: Arc::from(s.id.as_str()),
+            shm_key: s.shm_key,
+            config: s.config,
+            prop: Propagator::restore(prop_config(&s.config), s.propagator),
+            counters: s.counters,
+            history: History::from_entries(s.history),
+        }
+    }
+
+    pub fn snapshot(&self) -> StreamSnapshot {
+        StreamSnapshot {
+            id: self.id.to_string(),
+            shm_key: self.shm_key,
+            config: self.config,
+            propagator: *self.prop.state(),
+            counters: self.counters,
+            history: self.history.entries().copied().collect(),
+        }
+    }
+
+    /// Checks a whole batch against the contract's rules without changing
+    /// anything. Samples are checked in order and the first failure is reported
+    /// with its index.
+    pub fn validate(&self, samples: &[Sample], max_batch: usize) -> Result<(), IngestError> {
+        if samples.len() > max_batch {
+            return Err(IngestError::TooLarge {
+                len: samples.len(),
+                max: max_batch,
+            });
+        }
+        let max_rate_sq = self.config.max_rate * self.config.max_rate;
+        let mut prev = self.prop.last_t_ns();
+        for (index, s) in samples.iter().enumerate() {
+            if let Some(p) = prev
+                && s.t_ns <= p
+            {
+                return Err(IngestError::OutOfOrder {
+                    index,
+                    t_ns: s.t_ns,
+                    prev_t_ns: p,
+                });
+            }
+            if !s.gyro.iter().all(|x| x.is_finite()) {
+                return Err(IngestError::NonFinite {
+                    index,
+                    gyro: s.gyro,
+                });
+            }
+            let r2 = s.gyro[0] * s.gyro[0] + s.gyro[1] * s.gyro[1] + s.gyro[2] * s.gyro[2];
+            if r2 > max_rate_sq {
+                return Err(IngestError::RateLimit {
+                    index,
+                    rate: r2.sqrt(),
+                    max_rate: self.config.max_rate,
+                });
+            }
+            prev = Some(s.t_ns);
+        }
+        Ok(())
+    }
+
+    /// Validates, then applies, a batch; on error only the rejection counter moves.
+    pub fn ingest(
+        &mut self,
+        samples: &[Sample],
+        max_batch: usize,
+    ) -> Result<IngestOk, IngestError> {
+        if let Err(e) = self.validate(samples, max_batch) {
+            if let Some(r) = e.reason() {
+                let n = samples.len().max(1) as u64;
+                self.counters.rejected[r.index()] += n;
+            }
+            return Err(e);
+        }
+        let history_ns = self.config.history_ns();
+        self.history
+            .reserve(samples.len().min(crate::history::MAX_HISTORY_ENTRIES));
+        let mut gaps = 0;
+        for s in samples {
+            // Validated above: step cannot fail (times strictly increase).
+            if let Ok(StepOutcome::Gap) = self.prop.step(s.t_ns, Vec3::from(s.gyro)) {
+                gaps += 1;
+            }
+            self.history.push(
+                HistoryEntry {
+                    t_ns: s.t_ns,
+                    q: self.prop.attitude(),
+                    body_rate: self.prop.body_rate(),
+                },
+                history_ns,
+            );
+        }
+        self.counters.accepted += samples.len() as u64;
+        self.counters.gaps += gaps;
+        Ok(IngestOk {
+            accepted: samples.len(),
+            t_ns: self.prop.last_t_ns(),
+            attitude: self.prop.attitude(),
+            gaps,
+        })
+    }
+
+    pub fn attitude(&self) -> AttitudeView {
+        AttitudeView {
+            t_ns: self.prop.last_t_ns(),
+            attitude: self.prop.attitude(),
+            body_rate: self.prop.body_rate(),
+            body_angular_acceleration: self.prop.body_angular_acceleration(),
+            samples: self.counters.accepted,
+            body: self.config.body,
+        }
+    }
+
+    pub fn attitude_at(&self, t_ns: u64) -> Result<AttitudeView, HistoryError> {
+        let i = self.history.at(t_ns)?;
+        let after = (self.history.len() - 1 - i.index) as u64;
+        Ok(AttitudeView {
+            t_ns: Some(t_ns),
+            attitude: i.q,
+            body_rate: i.body_rate,
+            body_angular_acceleration: Vec3::zeros(),
+            samples: self.counters.accepted.saturating_sub(after),
+            body: self.config.body,
+        })
+    }
+
+    pub fn view(&self) -> StreamView {
+        StreamView {
+            id: self.id.clone(),
+            shm_key: self.shm_key,
+            config: self.config,
+            counters: self.counters,
+            t_ns: self.prop.last_t_ns(),
+        }
+    }
+}

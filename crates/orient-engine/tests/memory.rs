@@ -1,0 +1,68 @@
+//! Memory bound: 100,000 idle streams must stay under 200 MiB (counted by a
+//! global allocator that tracks live bytes, so the figure is exact, not RSS).
+
+use orient_engine::{Engine, EngineConfig, RawStreamConfig, StreamId};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicIsize, Ordering};
+
+struct Counting;
+static LIVE: AtomicIsize = AtomicIsize::new(0);
+
+// SAFETY: forwards to the system allocator unchanged; only counts bytes.
+#[allow(unsafe_code)]
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        LIVE.fetch_add(l.size() as isize, Ordering::Relaxed);
+        // SAFETY: same layout contract as the caller's.
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        LIVE.fetch_sub(l.size() as isize, Ordering::Relaxed);
+        // SAFETY: `p` came from `System.alloc` with this layout.
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
+        LIVE.fetch_add(new as isize - l.size() as isize, Ordering::Relaxed);
+        // SAFETY: as above.
+        unsafe { System.realloc(p, l, new) }
+    }
+}
+
+#[global_allocator]
+static A: Counting = Counting;
+
+#[test]
+fn hundred_thousand_idle_streams_fit_in_200_mib() {
+    let before = LIVE.load(Ordering::Relaxed);
+    let e = Engine::new(EngineConfig::default(), Vec::new());
+    for i in 0..100_000 {
+        let id = StreamId::parse(&format!("robot-{i:06}.imu")).unwrap();
+        e.put(&id, &RawStreamConfig::default()).unwrap();
+    }
+    let used = (LIVE.load(Ordering::Relaxed) - before) as f64;
+    let per_stream = used / 100_000.0;
+    println!(
+        "100,000 idle streams: {:.1} MiB, {per_stream:.0} B/stream",
+        used / 1048576.0
+    );
+    assert!(used < 200.0 * 1048576.0, "{used} bytes");
+    // One stream with a 10 s history at 1 kHz: 10,001 entries of 64 bytes.
+    let id = StreamId::parse("busy").unwrap();
+    e.put(&id, &RawStreamConfig::default()).unwrap();
+    let b0 = LIVE.load(Ordering::Relaxed);
+    for k in 0..20u64 {
+        let batch: Vec<orient_engine::Sample> = (0..1000)
+            .map(|j| orient_engine::Sample {
+                t_ns: (k * 1000 + j) * 1_000_000,
+                gyro: [0.1, 0.2, 0.3],
+            })
+            .collect();
+        e.ingest("busy", &batch).unwrap();
+    }
+    let hist = (LIVE.load(Ordering::Relaxed) - b0) as f64;
+    println!("10 s of 1 kHz history: {:.0} KiB", hist / 1024.0);
+    assert!(
+        hist < 2.0 * 10_001.0 * 64.0,
+        "{hist} bytes for 10,001 entries"
+    );
+}
