@@ -12,10 +12,12 @@
 //!   commutator (eq. 4.6) is still `2 q1 × q2`.
 //! - eq. 4.1 writes `p + q` and `p0 + q0`; it means `v1 + v2` and `s1 + s2`.
 
-use nalgebra::{Quaternion, Vector3, Vector4};
+use nalgebra::{Matrix3, Quaternion, Vector3, Vector4};
 
 /// A quaternion `(x, y, z, w)`; not necessarily of unit norm.
 pub type Quat = Quaternion<f64>;
+/// A 3×3 matrix (rotation matrices: `v_world = R · v_body`).
+pub type Mat3 = Matrix3<f64>;
 /// A 3-vector (rate in rad/s, position in m, force in N: the name says which).
 pub type Vec3 = Vector3<f64>;
 

@@ -141,10 +141,10 @@ impl Engine {
             *s = Stream::new(id.arc().clone(), key, config);
             cell.dirty.store(true, Ordering::Release);
             let view = s.view();
+            let att = s.attitude();
             drop(s);
-            for sink in &self.sinks {
-                sink.on_removed(id.as_str(), key);
-            }
+            drop(count);
+            self.notify(id.as_str(), key, &att);
             return Ok((view, Persisted::Replaced));
         }
         if *count >= self.config.max_streams {

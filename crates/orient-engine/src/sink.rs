@@ -3,14 +3,15 @@
 use crate::config::Body;
 use orient_core::quat::{Quat, Vec3};
 
-/// One stream's state right after an accepted batch (or a body patch).
+/// One stream's state right after an accepted batch, a body patch, or a
+/// replace (which resets it: `t_ns` is then `None`).
 #[derive(Debug, Clone, Copy)]
 pub struct Update<'a> {
     /// Stream id.
     pub id: &'a str,
     /// Its shared-memory key.
     pub shm_key: u64,
-    /// Newest sample time (`None` only for a patch before any sample).
+    /// Newest sample time (`None` before the first sample).
     pub t_ns: Option<u64>,
     /// Attitude, body → world.
     pub attitude: Quat,
@@ -32,6 +33,6 @@ pub struct Update<'a> {
 pub trait Sink: Send + Sync {
     /// A stream changed.
     fn on_update(&self, update: &Update<'_>);
-    /// A stream was deleted (or replaced: `on_update` follows on its next batch).
+    /// A stream was deleted.
     fn on_removed(&self, _id: &str, _shm_key: u64) {}
 }

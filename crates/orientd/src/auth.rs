@@ -1,0 +1,195 @@
+//! Bearer-token authentication with scopes, from the `--auth-file` TOML.
+//!
+//! Every token is kept only as its SHA-256 digest; a presented token is hashed
+//! and compared against every known digest in constant time (no early exit),
+//! so neither timing nor the table's order reveals anything about secrets.
+
+use anyhow::{Context, bail};
+use serde::Deserialize;
+use sha2::{Digest, Sha256};
+use std::path::Path;
+use subtle::ConstantTimeEq;
+
+/// A permission a token can carry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scope {
+    /// GET routes (attitudes, forces, streams, WebSocket, /metrics).
+    Read,
+    /// Sample ingest.
+    Write,
+    /// PUT, PATCH and DELETE of streams.
+    Admin,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawToken {
+    name: String,
+    token: Option<String>,
+    sha256: Option<String>,
+    scopes: Vec<Scope>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    #[serde(default)]
+    token: Vec<RawToken>,
+}
+
+#[derive(Clone)]
+struct Entry {
+    name: String,
+    digest: [u8; 32],
+    scopes: Vec<Scope>,
+}
+
+/// The loaded token table.
+#[derive(Clone)]
+pub struct AuthTable {
+    entries: Vec<Entry>,
+}
+
+impl std::fmt::Debug for AuthTable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let names: Vec<&str> = self.entries.iter().map(|e| e.name.as_str()).collect();
+        f.debug_struct("AuthTable").field("tokens", &names).finish()
+    }
+}
+
+/// The outcome of checking a request's credentials.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum AuthDecision {
+    /// Allowed (as the named token).
+    Allow(String),
+    /// No or unknown token: 401.
+    Unauthenticated,
+    /// Known token without the scope: 403.
+    Forbidden(String),
+}
+
+fn sha256(bytes: &[u8]) -> [u8; 32] {
+    Sha256::digest(bytes).into()
+}
+
+impl AuthTable {
+    /// Reads and validates an auth file.
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading auth file {}", path.display()))?;
+        Self::parse(&text).with_context(|| format!("in auth file {}", path.display()))
+    }
+
+    /// Parses the TOML text of an auth file.
+    pub fn parse(text: &str) -> anyhow::Result<Self> {
+        let raw: RawFile = toml::from_str(text)?;
+        let mut entries = Vec::new();
+        for t in raw.token {
+            let digest = match (&t.token, &t.sha256) {
+                (Some(secret), None) => {
+                    if secret.len() < 16 {
+                        bail!(
+                            "token {:?}: the secret must be at least 16 characters",
+                            t.name
+                        );
+                    }
+                    sha256(secret.as_bytes())
+                }
+                (None, Some(hex_digest)) => {
+                    let bytes = hex::decode(hex_digest.trim())
+                        .with_context(|| format!("token {:?}: sha256 is not hex", t.name))?;
+                    bytes.try_into().map_err(|_| {
+                        anyhow::anyhow!("token {:?}: sha256 must be 64 hex digits", t.name)
+                    })?
+                }
+                _ => bail!(
+                    "token {:?}: give exactly one of `token` or `sha256`",
+                    t.name
+                ),
+            };
+            if t.scopes.is_empty() {
+                bail!("token {:?} has no scopes", t.name);
+            }
+            entries.push(Entry {
+                name: t.name,
+                digest,
+                scopes: t.scopes,
+            });
+        }
+        if entries.is_empty() {
+            bail!("the auth file defines no [[token]]");
+        }
+        Ok(Self { entries })
+    }
+
+    /// Checks an `Authorization` header value for `scope`.
+    #[must_use]
+    pub fn check(&self, authorization: Option<&[u8]>, scope: Scope) -> AuthDecision {
+        let Some(token) = authorization.and_then(|h| h.strip_prefix(b"Bearer ")) else {
+            return AuthDecision::Unauthenticated;
+        };
+        let d = sha256(token);
+        let mut found: Option<&Entry> = None;
+        for e in &self.entries {
+            if bool::from(e.digest.ct_eq(&d)) {
+                found = Some(e);
+            }
+        }
+        match found {
+            None => AuthDecision::Unauthenticated,
+            Some(e) if e.scopes.contains(&scope) => AuthDecision::Allow(e.name.clone()),
+            Some(e) => AuthDecision::Forbidden(e.name.clone()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plain_and_hashed_tokens() {
+        let digest = hex::encode(sha256(b"reader-secret-0123456789"));
+        let t = AuthTable::parse(&format!(
+            "[[token]]\nname='w'\ntoken='writer-secret-0123456789'\nscopes=['write']\n\
+             [[token]]\nname='r'\nsha256='{digest}'\nscopes=['read']\n"
+        ))
+        .unwrap();
+        assert_eq!(
+            t.check(Some(b"Bearer writer-secret-0123456789"), Scope::Write),
+            AuthDecision::Allow("w".into())
+        );
+        assert_eq!(
+            t.check(Some(b"Bearer writer-secret-0123456789"), Scope::Read),
+            AuthDecision::Forbidden("w".into())
+        );
+        assert_eq!(
+            t.check(Some(b"Bearer reader-secret-0123456789"), Scope::Read),
+            AuthDecision::Allow("r".into())
+        );
+        assert_eq!(
+            t.check(Some(b"Bearer nope"), Scope::Read),
+            AuthDecision::Unauthenticated
+        );
+        assert_eq!(
+            t.check(Some(b"Basic abc"), Scope::Read),
+            AuthDecision::Unauthenticated
+        );
+        assert_eq!(t.check(None, Scope::Read), AuthDecision::Unauthenticated);
+    }
+
+    #[test]
+    fn bad_files() {
+        for bad in [
+            "",
+            "[[token]]\nname='a'\nscopes=['read']\n",
+            "[[token]]\nname='a'\ntoken='short'\nscopes=['read']\n",
+            "[[token]]\nname='a'\ntoken='long-enough-secret-1'\nscopes=[]\n",
+            "[[token]]\nname='a'\ntoken='long-enough-secret-1'\nscopes=['root']\n",
+            "[[token]]\nname='a'\nsha256='zz'\nscopes=['read']\n",
+        ] {
+            assert!(AuthTable::parse(bad).is_err(), "{bad}");
+        }
+    }
+}

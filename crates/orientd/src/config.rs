@@ -1,0 +1,225 @@
+//! Configuration in two stages: [`RawConfig`] (flags and the `--config` TOML
+//! file, as the user wrote them) and [`Config`] (validated: every value usable).
+//!
+//! Precedence: a flag given on the command line beats the TOML file, which
+//! beats the embedded defaults. The TOML keys are the flag names with `_` for
+//! `-` (`listen`, `data_dir`, `durability`, `snapshot_interval_ms`,
+//! `auth_file`, `no_shm`, `insecure`, ...).
+
+use crate::auth::AuthTable;
+use anyhow::{Context, bail};
+use clap::Parser;
+use serde::Deserialize;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// How sample effects reach the disk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Durability {
+    /// Memory only.
+    None,
+    /// Dirty streams are written at least every `snapshot_interval`.
+    Snapshot,
+    /// A sample POST is answered only after its effect is committed.
+    Sync,
+}
+
+/// Whether the shared-memory services are opened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shm {
+    /// Open the iceoryx2 services.
+    Enabled,
+    /// `--no-shm`.
+    Disabled,
+}
+
+/// The flags, exactly as on the command line (all optional, so that the TOML
+/// file and defaults can fill in what is absent).
+#[derive(Debug, Clone, Default, Parser, Deserialize)]
+#[command(
+    name = "orientd",
+    version,
+    about = "orientd: gyro streams in, exact attitudes out"
+)]
+#[serde(deny_unknown_fields)]
+pub struct RawConfig {
+    /// TOML file with any of these settings (flags given here win).
+    #[arg(long, value_name = "FILE")]
+    #[serde(skip)]
+    pub config: Option<PathBuf>,
+    /// Address to listen on (default 127.0.0.1:8080; port 0 picks a free port).
+    #[arg(long, value_name = "ADDR")]
+    pub listen: Option<SocketAddr>,
+    /// Where state survives restarts (default ./data).
+    #[arg(long, value_name = "DIR")]
+    pub data_dir: Option<PathBuf>,
+    /// none | snapshot | sync (default snapshot).
+    #[arg(long, value_enum)]
+    pub durability: Option<Durability>,
+    /// Snapshot period in ms (default 100).
+    #[arg(long, value_name = "N")]
+    pub snapshot_interval_ms: Option<u64>,
+    /// TOML file of bearer tokens and scopes; without it the API is open.
+    #[arg(long, value_name = "FILE")]
+    pub auth_file: Option<PathBuf>,
+    /// Allow an open API on a non-loopback address.
+    #[arg(long)]
+    #[serde(default)]
+    pub insecure: bool,
+    /// Do not open the shared-memory services.
+    #[arg(long)]
+    #[serde(default)]
+    pub no_shm: bool,
+    /// Largest request body in bytes (default 8 MiB).
+    #[arg(long, value_name = "BYTES")]
+    pub max_body_bytes: Option<usize>,
+    /// Time limit for one HTTP request, ms (default 30000).
+    #[arg(long, value_name = "MS")]
+    pub request_timeout_ms: Option<u64>,
+    /// Most streams held at once (default 1000000).
+    #[arg(long, value_name = "N")]
+    pub max_streams: Option<usize>,
+    /// iceoryx2 service-name prefix (default "orientd"), so that several
+    /// daemons (or tests) on one host do not share services.
+    #[arg(long, value_name = "PREFIX")]
+    pub shm_prefix: Option<String>,
+    /// Log filter, tracing's EnvFilter syntax (default "info"; RUST_LOG wins).
+    #[arg(long, value_name = "FILTER")]
+    pub log: Option<String>,
+}
+
+/// The validated configuration.
+#[derive(Debug, Clone)]
+pub struct Config {
+    /// Listen address.
+    pub listen: SocketAddr,
+    /// Data directory.
+    pub data_dir: PathBuf,
+    /// Durability mode.
+    pub durability: Durability,
+    /// Snapshot period (≥ 1 ms).
+    pub snapshot_interval: Duration,
+    /// Tokens, if auth is on.
+    pub auth: Option<AuthTable>,
+    /// Shared memory on or off.
+    pub shm: Shm,
+    /// iceoryx2 service-name prefix.
+    pub shm_prefix: String,
+    /// Largest request body, bytes.
+    pub max_body_bytes: usize,
+    /// Per-request time limit.
+    pub request_timeout: Duration,
+    /// Most streams.
+    pub max_streams: usize,
+    /// Log filter.
+    pub log: String,
+}
+
+impl RawConfig {
+    /// Merges `self` (flags) over the TOML file named by `--config`, if any.
+    pub fn with_file(self) -> anyhow::Result<Self> {
+        let Some(path) = &self.config else {
+            return Ok(self);
+        };
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading config file {}", path.display()))?;
+        let file: RawConfig = toml::from_str(&text)
+            .with_context(|| format!("parsing config file {}", path.display()))?;
+        Ok(Self {
+            config: self.config.clone(),
+            listen: self.listen.or(file.listen),
+            data_dir: self.data_dir.or(file.data_dir),
+            durability: self.durability.or(file.durability),
+            snapshot_interval_ms: self.snapshot_interval_ms.or(file.snapshot_interval_ms),
+            auth_file: self.auth_file.or(file.auth_file),
+            insecure: self.insecure || file.insecure,
+            no_shm: self.no_shm || file.no_shm,
+            max_body_bytes: self.max_body_bytes.or(file.max_body_bytes),
+            request_timeout_ms: self.request_timeout_ms.or(file.request_timeout_ms),
+            max_streams: self.max_streams.or(file.max_streams),
+            shm_prefix: self.shm_prefix.or(file.shm_prefix),
+            log: self.log.or(file.log),
+        })
+    }
+
+    /// Validates, filling in defaults.
+    pub fn validate(self) -> anyhow::Result<Config> {
+        let raw = self.with_file()?;
+        let listen = raw
+            .listen
+            .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080)));
+        let auth = match &raw.auth_file {
+            Some(p) => Some(AuthTable::load(p)?),
+            None => None,
+        };
+        if auth.is_none() && !listen.ip().is_loopback() && !raw.insecure {
+            bail!(
+                "refusing to serve an open API on non-loopback address {listen}: give --auth-file FILE, \
+                 or --insecure to accept the risk"
+            );
+        }
+        let interval = raw.snapshot_interval_ms.unwrap_or(100);
+        if interval == 0 {
+            bail!("--snapshot-interval-ms must be at least 1");
+        }
+        let max_body_bytes = raw
+            .max_body_bytes
+            .unwrap_or(orient_wire::DEFAULT_MAX_BODY_BYTES);
+        if max_body_bytes < 1024 {
+            bail!("--max-body-bytes must be at least 1024");
+        }
+        let timeout = raw.request_timeout_ms.unwrap_or(30_000);
+        if timeout == 0 {
+            bail!("--request-timeout-ms must be at least 1");
+        }
+        let shm_prefix = raw.shm_prefix.unwrap_or_else(|| "orientd".to_string());
+        if shm_prefix.is_empty()
+            || shm_prefix.len() > 64
+            || !shm_prefix
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+        {
+            bail!("--shm-prefix must be 1-64 characters of [A-Za-z0-9._-]");
+        }
+        Ok(Config {
+            listen,
+            data_dir: raw.data_dir.unwrap_or_else(|| PathBuf::from("./data")),
+            durability: raw.durability.unwrap_or(Durability::Snapshot),
+            snapshot_interval: Duration::from_millis(interval),
+            auth,
+            shm: if raw.no_shm {
+                Shm::Disabled
+            } else {
+                Shm::Enabled
+            },
+            shm_prefix,
+            max_body_bytes,
+            request_timeout: Duration::from_millis(timeout),
+            max_streams: raw.max_streams.unwrap_or(1_000_000).max(1),
+            log: raw.log.unwrap_or_else(|| "info".to_string()),
+        })
+    }
+}
+
+impl Config {
+    /// The embedded defaults with memory-only durability and no shared memory,
+    /// for tests and embedding.
+    #[must_use]
+    pub fn for_tests() -> Self {
+        Config {
+            listen: SocketAddr::from(([127, 0, 0, 1], 0)),
+            data_dir: PathBuf::from("./data"),
+            durability: Durability::None,
+            snapshot_interval: Duration::from_millis(100),
+            auth: None,
+            shm: Shm::Disabled,
+            shm_prefix: "orientd-test".into(),
+            max_body_bytes: orient_wire::DEFAULT_MAX_BODY_BYTES,
+            request_timeout: Duration::from_secs(30),
+            max_streams: 1_000_000,
+            log: "warn".into(),
+        }
+    }
+}

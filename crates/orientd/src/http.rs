@@ -1,0 +1,527 @@
+//! The HTTP adapter: axum routes that translate requests into engine calls
+//! and engine results into the contract's documents, and nothing else.
+//!
+//! Bodies are read by hand (not by axum's `Json`/`Bytes` extractors) so that
+//! every failure — size, content type, syntax, shape — becomes a precise
+//! problem+json answer, and the size limit is enforced while streaming, before
+//! the body is buffered whole.
+
+use crate::app::AppState;
+use crate::auth::{AuthDecision, Scope};
+use crate::convert::{attitude_doc, description, forces_doc, raw_body, raw_config};
+use crate::error::ApiError;
+use axum::body::{Body, Bytes};
+use axum::extract::ws::WebSocketUpgrade;
+use axum::extract::{FromRequestParts, Query, Request, State};
+use axum::http::request::Parts;
+use axum::http::{HeaderMap, Method, StatusCode, Uri, header};
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post, put};
+use axum::{Json, Router};
+use orient_engine::{Persisted, Sample, StreamId};
+use orient_wire::json::{
+    AttitudeQuery, BatchOutcome, BodyPatch, IngestResponse, MultiIngestResponse,
+    MultiSamplesRequest, SamplesRequest, StreamConfigRequest, StreamList, WsQuery,
+};
+use orient_wire::pb;
+use prost::Message;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The router over `state`, with auth, timeouts and problem+json fallbacks.
+pub fn router(state: Arc<AppState>) -> Router {
+    let api = Router::new()
+        .route("/v1/streams", get(list_streams))
+        .route(
+            "/v1/streams/{id}",
+            put(put_stream).get(get_stream).delete(delete_stream),
+        )
+        .route("/v1/streams/{id}/body", axum::routing::patch(patch_body))
+        .route("/v1/streams/{id}/samples", post(post_samples))
+        .route("/v1/samples", post(post_multi))
+        .route("/v1/streams/{id}/attitude", get(get_attitude))
+        .route("/v1/streams/{id}/forces", get(get_forces))
+        .route("/v1/streams/{id}/ws", get(ws_attitude))
+        .route("/metrics", get(metrics))
+        .route_layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            authorize,
+        ));
+    Router::new()
+        .route("/healthz", get(healthz))
+        .route("/readyz", get(readyz))
+        .merge(api)
+        .fallback(no_route)
+        .method_not_allowed_fallback(method_not_allowed)
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            count_and_time_out,
+        ))
+        .with_state(state)
+}
+
+/// The routes served, as `(method, path)` — kept next to [`router`] so the
+/// OpenAPI test can check both against `proto/openapi.yaml`.
+pub const ROUTES: &[(&str, &str)] = &[
+    ("get", "/healthz"),
+    ("get", "/readyz"),
+    ("get", "/metrics"),
+    ("get", "/v1/streams"),
+    ("put", "/v1/streams/{id}"),
+    ("get", "/v1/streams/{id}"),
+    ("delete", "/v1/streams/{id}"),
+    ("patch", "/v1/streams/{id}/body"),
+    ("post", "/v1/streams/{id}/samples"),
+    ("post", "/v1/samples"),
+    ("get", "/v1/streams/{id}/attitude"),
+    ("get", "/v1/streams/{id}/forces"),
+    ("get", "/v1/streams/{id}/ws"),
+];
+
+async fn no_route(uri: Uri) -> ApiError {
+    ApiError::NoRoute(uri.path().to_string())
+}
+
+async fn method_not_allowed() -> ApiError {
+    ApiError::MethodNotAllowed
+}
+
+/// Counts responses by status and applies the per-request time limit (a
+/// WebSocket's limit ends at its upgrade).
+async fn count_and_time_out(State(st): State<Arc<AppState>>, req: Request, next: Next) -> Response {
+    let r = match tokio::time::timeout(st.config.request_timeout, next.run(req)).await {
+        Ok(r) => r,
+        Err(_) => ApiError::Timeout.into_response(),
+    };
+    st.metrics
+        .responses
+        .get_or_create(&crate::metrics::StatusLabels {
+            status: r.status().as_u16().to_string(),
+        })
+        .inc();
+    r
+}
+
+/// Auth middleware: `read` for GET, `write` for samples, `admin` for the rest.
+async fn authorize(State(st): State<Arc<AppState>>, req: Request, next: Next) -> Response {
+    let Some(table) = &st.config.auth else {
+        return next.run(req).await;
+    };
+    let scope = if req.method() == Method::GET || req.method() == Method::HEAD {
+        Scope::Read
+    } else if req.method() == Method::POST {
+        Scope::Write
+    } else {
+        Scope::Admin
+    };
+    let hdr = req
+        .headers()
+        .get(header::AUTHORIZATION)
+        .map(|v| v.as_bytes());
+    match table.check(hdr, scope) {
+        AuthDecision::Allow(_) => next.run(req).await,
+        AuthDecision::Unauthenticated => ApiError::Unauthenticated.into_response(),
+        AuthDecision::Forbidden(token) => ApiError::Forbidden {
+            token,
+            scope: match scope {
+                Scope::Read => "read",
+                Scope::Write => "write",
+                Scope::Admin => "admin",
+            },
+        }
+        .into_response(),
+    }
+}
+
+/// A validated `{id}` path segment.
+struct Id(StreamId);
+
+impl<S: Send + Sync> FromRequestParts<S> for Id {
+    type Rejection = ApiError;
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, ApiError> {
+        let axum::extract::Path(raw) =
+            axum::extract::Path::<String>::from_request_parts(parts, state)
+                .await
+                .map_err(|e| ApiError::BadRequest(e.body_text()))?;
+        StreamId::parse(&raw)
+            .map(Id)
+            .map_err(|e| ApiError::BadRequest(e.to_string()))
+    }
+}
+
+/// The body's media type, from `Content-Type` (parameters ignored).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Media {
+    Json,
+    Protobuf,
+}
+
+fn media(headers: &HeaderMap) -> Result<Media, ApiError> {
+    let Some(ct) = headers.get(header::CONTENT_TYPE) else {
+        return Err(ApiError::UnsupportedMediaType(
+            "missing Content-Type: use application/json or application/x-protobuf".into(),
+        ));
+    };
+    let ct = ct
+        .to_str()
+        .unwrap_or("")
+        .split(';')
+        .next()
+        .unwrap_or("")
+        .trim()
+        .to_ascii_lowercase();
+    match ct.as_str() {
+        "application/json" => Ok(Media::Json),
+        "application/x-protobuf" | "application/protobuf" => Ok(Media::Protobuf),
+        other => Err(ApiError::UnsupportedMediaType(format!(
+            "Content-Type {other:?} is not supported: use application/json or application/x-protobuf"
+        ))),
+    }
+}
+
+/// Reads the body, refusing (413) as soon as it exceeds the limit — from
+/// `Content-Length` before reading, or while streaming.
+async fn read_body(st: &AppState, headers: &HeaderMap, body: Body) -> Result<Bytes, ApiError> {
+    let limit = st.config.max_body_bytes;
+    let too_large =
+        || ApiError::TooLarge(format!("request body exceeds the limit of {limit} bytes"));
+    if let Some(len) = headers
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok())
+        && len > limit as u64
+    {
+        return Err(too_large());
+    }
+    axum::body::to_bytes(body, limit).await.map_err(|e| {
+        let inner = e.into_inner();
+        let is_limit =
+            std::iter::successors(Some(&*inner as &(dyn std::error::Error + 'static)), |e| {
+                e.source()
+            })
+            .any(|e| e.is::<http_body_util::LengthLimitError>());
+        if is_limit {
+            too_large()
+        } else {
+            ApiError::BadRequest(format!("reading the body failed: {inner}"))
+        }
+    })
+}
+
+/// Parses a JSON body; a number too large for f64 (e.g. `1e999`, which would
+/// be infinite) is a non-finite number: 422, as the contract says.
+fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    serde_json::from_slice(bytes).map_err(|e| {
+        let msg = e.to_string();
+        if msg.contains("number out of range") {
+            ApiError::Unprocessable(format!("non-finite number in the body: {msg}"))
+        } else {
+            ApiError::BadRequest(format!("malformed JSON body: {msg}"))
+        }
+    })
+}
+
+fn check_len(n: usize, st: &AppState) -> Result<(), ApiError> {
+    let max = st.engine.config().max_batch;
+    if n > max {
+        return Err(ApiError::TooLarge(format!(
+            "{n} samples in one batch exceed the limit of {max}"
+        )));
+    }
+    Ok(())
+}
+
+fn samples_from_json(req: SamplesRequest, st: &AppState) -> Result<Vec<Sample>, ApiError> {
+    check_len(req.samples.len(), st)?;
+    Ok(req
+        .samples
+        .into_iter()
+        .map(|s| Sample {
+            t_ns: s.t_ns,
+            gyro: s.gyro,
+        })
+        .collect())
+}
+
+fn samples_from_pb(b: &pb::SampleBatch, st: &AppState) -> Result<Vec<Sample>, ApiError> {
+    check_len(b.t_ns.len(), st)?;
+    let v = orient_wire::samples_from_pb(b).map_err(|e| ApiError::BadRequest(e.to_string()))?;
+    Ok(v.into_iter()
+        .map(|(t_ns, gyro)| Sample { t_ns, gyro })
+        .collect())
+}
+
+async fn healthz() -> &'static str {
+    "ok\n"
+}
+
+async fn readyz(State(st): State<Arc<AppState>>) -> Result<&'static str, ApiError> {
+    if st.is_ready() {
+        Ok("ready\n")
+    } else {
+        Err(ApiError::Unavailable("shutting down".into()))
+    }
+}
+
+async fn metrics(State(st): State<Arc<AppState>>) -> Response {
+    st.metrics.streams.set(st.engine.len() as i64);
+    (
+        [(
+            header::CONTENT_TYPE,
+            "application/openmetrics-text; version=1.0.0; charset=utf-8",
+        )],
+        st.metrics.render(),
+    )
+        .into_response()
+}
+
+async fn list_streams(State(st): State<Arc<AppState>>) -> Json<StreamList> {
+    Json(StreamList {
+        streams: st.engine.list().iter().map(description).collect(),
+    })
+}
+
+async fn put_stream(
+    State(st): State<Arc<AppState>>,
+    Id(id): Id,
+    headers: HeaderMap,
+    body: Body,
+) -> Result<Response, ApiError> {
+    let bytes = read_body(&st, &headers, body).await?;
+    let req: StreamConfigRequest = if bytes.iter().all(u8::is_ascii_whitespace) {
+        StreamConfigRequest::default()
+    } else {
+        if media(&headers)? != Media::Json {
+            return Err(ApiError::UnsupportedMediaType(
+                "stream configuration must be application/json".into(),
+            ));
+        }
+        parse_json(&bytes)?
+    };
+    let (view, how) = st.engine.put(&id, &raw_config(&req))?;
+    st.metrics.streams.set(st.engine.len() as i64);
+    st.persist.after_write(id.as_str()).await?;
+    let status = match how {
+        Persisted::Created => StatusCode::CREATED,
+        Persisted::Replaced => StatusCode::OK,
+    };
+    Ok((status, Json(description(&view))).into_response())
+}
+
+async fn get_stream(State(st): State<Arc<AppState>>, Id(id): Id) -> Result<Response, ApiError> {
+    Ok(Json(description(&st.engine.view(id.as_str())?)).into_response())
+}
+
+async fn delete_stream(
+    State(st): State<Arc<AppState>>,
+    Id(id): Id,
+) -> Result<StatusCode, ApiError> {
+    st.engine.delete(id.as_str())?;
+    st.metrics.streams.set(st.engine.len() as i64);
+    st.persist.after_delete().await?;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+async fn patch_body(
+    State(st): State<Arc<AppState>>,
+    Id(id): Id,
+    headers: HeaderMap,
+    body: Body,
+) -> Result<Response, ApiError> {
+    let bytes = read_body(&st, &headers, body).await?;
+    if media(&headers)? != Media::Json {
+        return Err(ApiError::UnsupportedMediaType(
+            "the body patch must be application/json".into(),
+        ));
+    }
+    let patch: BodyPatch = parse_json(&bytes)?;
+    let view = st.engine.patch_body(id.as_str(), &raw_body(&patch))?;
+    st.persist.after_write(id.as_str()).await?;
+    Ok(Json(description(&view)).into_response())
+}
+
+fn ingest_response(ok: &orient_engine::IngestOk) -> IngestResponse {
+    IngestResponse {
+        accepted: ok.accepted as u64,
+        t_ns: ok.t_ns,
+        attitude: orient_core::quat::to_xyzw(&ok.attitude),
+    }
+}
+
+/// Applies one batch to one stream and counts the outcome.
+fn ingest_one(st: &AppState, id: &str, samples: &[Sample]) -> Result<IngestResponse, ApiError> {
+    match st.engine.ingest(id, samples) {
+        Ok(ok) => {
+            st.metrics.http_accepted(ok.accepted as u64);
+            Ok(ingest_response(&ok))
+        }
+        Err(e) => {
+            let e = ApiError::from(e);
+            st.metrics
+                .rejected("http", e.reason(), samples.len() as u64);
+            Err(e)
+        }
+    }
+}
+
+async fn post_samples(
+    State(st): State<Arc<AppState>>,
+    Id(id): Id,
+    headers: HeaderMap,
+    body: Body,
+) -> Result<Response, ApiError> {
+    let started = Instant::now();
+    let result = async {
+        let m = media(&headers)?;
+        let bytes = read_body(&st, &headers, body).await?;
+        let samples = match m {
+            Media::Json => samples_from_json(parse_json(&bytes)?, &st)?,
+            Media::Protobuf => samples_from_pb(
+                &pb::SampleBatch::decode(bytes)
+                    .map_err(|e| ApiError::BadRequest(format!("malformed protobuf body: {e}")))?,
+                &st,
+            )?,
+        };
+        let resp = ingest_one(&st, id.as_str(), &samples)?;
+        st.persist.after_write(id.as_str()).await?;
+        Ok::<_, ApiError>(resp)
+    }
+    .await;
+    st.metrics
+        .batch_latency
+        .observe(started.elapsed().as_secs_f64());
+    match result {
+        Ok(r) => Ok(Json(r).into_response()),
+        Err(e) => {
+            if !matches!(e, ApiError::Ingest(_)) {
+                st.metrics.rejected("http", e.reason(), 0);
+            }
+            Err(e)
+        }
+    }
+}
+
+async fn post_multi(
+    State(st): State<Arc<AppState>>,
+    headers: HeaderMap,
+    body: Body,
+) -> Result<Response, ApiError> {
+    let started = Instant::now();
+    let m = media(&headers)?;
+    let bytes = read_body(&st, &headers, body).await?;
+    // Per batch: the stream id and its samples, or why it could not be read.
+    let batches: Vec<(String, Result<Vec<Sample>, ApiError>)> = match m {
+        Media::Json => {
+            let req: MultiSamplesRequest = parse_json(&bytes)?;
+            req.batches
+                .into_iter()
+                .map(|b| {
+                    let s = samples_from_json(SamplesRequest { samples: b.samples }, &st);
+                    (b.stream, s)
+                })
+                .collect()
+        }
+        Media::Protobuf => {
+            let req = pb::MultiBatch::decode(bytes)
+                .map_err(|e| ApiError::BadRequest(format!("malformed protobuf body: {e}")))?;
+            req.batches
+                .iter()
+                .map(|b| {
+                    let empty = pb::SampleBatch::default();
+                    (
+                        b.stream.clone(),
+                        samples_from_pb(b.batch.as_ref().unwrap_or(&empty), &st),
+                    )
+                })
+                .collect()
+        }
+    };
+    let total: usize = batches
+        .iter()
+        .map(|(_, s)| s.as_ref().map_or(0, Vec::len))
+        .sum();
+    if total > st.engine.config().max_batch {
+        return Err(ApiError::TooLarge(format!(
+            "{total} samples in one request exceed the limit of {}",
+            st.engine.config().max_batch
+        )));
+    }
+    let mut results = Vec::with_capacity(batches.len());
+    let mut touched = Vec::new();
+    for (stream, samples) in batches {
+        let outcome = samples
+            .and_then(|s| {
+                StreamId::parse(&stream).map_err(|e| ApiError::BadRequest(e.to_string()))?;
+                ingest_one(&st, &stream, &s)
+            })
+            .map_err(|e| e.problem());
+        match outcome {
+            Ok(r) => {
+                touched.push(stream.clone());
+                results.push(BatchOutcome::accepted(stream, r));
+            }
+            Err(p) => results.push(BatchOutcome::failed(stream, p)),
+        }
+    }
+    touched.sort();
+    touched.dedup();
+    for id in &touched {
+        st.persist.after_write(id).await?;
+    }
+    st.metrics
+        .batch_latency
+        .observe(started.elapsed().as_secs_f64());
+    Ok(Json(MultiIngestResponse { results }).into_response())
+}
+
+fn query<T: serde::de::DeserializeOwned>(uri: &Uri) -> Result<T, ApiError> {
+    Query::<T>::try_from_uri(uri)
+        .map(|Query(q)| q)
+        .map_err(|e| ApiError::BadRequest(format!("bad query string: {}", e.body_text())))
+}
+
+async fn get_attitude(
+    State(st): State<Arc<AppState>>,
+    Id(id): Id,
+    uri: Uri,
+) -> Result<Response, ApiError> {
+    let q: AttitudeQuery = query(&uri)?;
+    let view = match q.t_ns {
+        None => st.engine.attitude(id.as_str())?,
+        Some(t) => st.engine.attitude_at(id.as_str(), t)?,
+    };
+    Ok(Json(attitude_doc(&view)).into_response())
+}
+
+async fn get_forces(State(st): State<Arc<AppState>>, Id(id): Id) -> Result<Response, ApiError> {
+    Ok(Json(forces_doc(&st.engine.attitude(id.as_str())?)).into_response())
+}
+
+/// Largest `max_hz` a WebSocket client may ask for.
+pub const MAX_WS_HZ: f64 = 1000.0;
+
+async fn ws_attitude(
+    State(st): State<Arc<AppState>>,
+    Id(id): Id,
+    uri: Uri,
+    upgrade: Result<WebSocketUpgrade, axum::extract::ws::rejection::WebSocketUpgradeRejection>,
+) -> Result<Response, ApiError> {
+    let q: WsQuery = query(&uri)?;
+    let hz = q.max_hz.unwrap_or(50.0);
+    if !(hz.is_finite() && hz > 0.0 && hz <= MAX_WS_HZ) {
+        return Err(ApiError::BadRequest(format!(
+            "max_hz = {hz} must be > 0 and <= {MAX_WS_HZ}"
+        )));
+    }
+    let upgrade = upgrade
+        .map_err(|e| ApiError::BadRequest(format!("not a WebSocket upgrade: {}", e.body_text())))?;
+    let rx = st
+        .hub
+        .subscribe(id.as_str(), || st.engine.attitude(id.as_str()))?;
+    let period = Duration::from_secs_f64(1.0 / hz);
+    let shutdown = st.shutdown_signal();
+    let clients = st.metrics.ws_clients.clone();
+    Ok(upgrade
+        .on_upgrade(move |socket| crate::ws::serve_client(socket, rx, period, shutdown, clients)))
+}

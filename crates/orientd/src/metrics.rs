@@ -1,0 +1,177 @@
+//! Prometheus metrics (prometheus-client, one registry per daemon instance so
+//! that tests can run many daemons in one process).
+
+use prometheus_client::encoding::EncodeLabelSet;
+use prometheus_client::metrics::counter::Counter;
+use prometheus_client::metrics::family::Family;
+use prometheus_client::metrics::gauge::Gauge;
+use prometheus_client::metrics::histogram::{Histogram, exponential_buckets};
+use prometheus_client::registry::Registry;
+
+/// Labels of the rejection counter.
+#[derive(Debug, Clone, Hash, PartialEq, Eq, EncodeLabelSet)]
+pub struct RejectLabels {
+    /// `http` or `shm`.
+    pub transport: String,
+    /// Why (see `RejectReason::as_str`, plus `malformed`, `unknown_stream`, ...).
+    pub reason: String,
+}
+
+/// Labels by transport.
+#[derive(Debug, Clone, Hash, PartialEq, Eq, EncodeLabelSet)]
+pub struct TransportLabels {
+    /// `http` or `shm`.
+    pub transport: String,
+}
+
+/// Labels of the HTTP response counter.
+#[derive(Debug, Clone, Hash, PartialEq, Eq, EncodeLabelSet)]
+pub struct StatusLabels {
+    /// HTTP status code.
+    pub status: String,
+}
+
+/// Every metric the daemon exports.
+pub struct Metrics {
+    registry: Registry,
+    /// Samples accepted, by transport.
+    pub accepted: Family<TransportLabels, Counter>,
+    /// Samples rejected, by transport and reason (a whole rejected batch counts).
+    pub rejected: Family<RejectLabels, Counter>,
+    /// Accepted batches, by transport.
+    pub batches: Family<TransportLabels, Counter>,
+    /// Time to handle one HTTP sample POST, from the body read to the answer, s.
+    pub batch_latency: Histogram,
+    /// Streams currently held.
+    pub streams: Gauge,
+    /// Connected WebSocket clients.
+    pub ws_clients: Gauge,
+    /// Duration of one snapshot write (all dirty streams), s.
+    pub snapshot_duration: Histogram,
+    /// Streams written by snapshots.
+    pub snapshot_streams: Counter,
+    /// Duration of one group commit in sync mode, s.
+    pub commit_duration: Histogram,
+    /// Persistence failures.
+    pub persist_errors: Counter,
+    /// HTTP responses by status.
+    pub responses: Family<StatusLabels, Counter>,
+    accepted_http: Counter,
+    batches_http: Counter,
+}
+
+impl Default for Metrics {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Metrics {
+    /// A fresh registry with every metric registered.
+    #[must_use]
+    pub fn new() -> Self {
+        let mut registry = Registry::with_prefix("orientd");
+        let accepted = Family::<TransportLabels, Counter>::default();
+        let rejected = Family::<RejectLabels, Counter>::default();
+        let batches = Family::<TransportLabels, Counter>::default();
+        // 10 µs … ~5 s.
+        let batch_latency = Histogram::new(exponential_buckets(1e-5, 2.0, 20));
+        let streams = Gauge::default();
+        let ws_clients = Gauge::default();
+        let snapshot_duration = Histogram::new(exponential_buckets(1e-4, 2.0, 18));
+        let snapshot_streams = Counter::default();
+        let commit_duration = Histogram::new(exponential_buckets(1e-4, 2.0, 18));
+        let persist_errors = Counter::default();
+        let responses = Family::<StatusLabels, Counter>::default();
+        registry.register("samples_accepted", "Samples accepted", accepted.clone());
+        registry.register(
+            "samples_rejected",
+            "Samples rejected, by reason",
+            rejected.clone(),
+        );
+        registry.register("batches_accepted", "Batches accepted", batches.clone());
+        registry.register(
+            "batch_latency_seconds",
+            "Time to handle one HTTP sample batch",
+            batch_latency.clone(),
+        );
+        registry.register("streams", "Streams held", streams.clone());
+        registry.register(
+            "ws_clients",
+            "Connected WebSocket clients",
+            ws_clients.clone(),
+        );
+        registry.register(
+            "snapshot_duration_seconds",
+            "Duration of one snapshot write",
+            snapshot_duration.clone(),
+        );
+        registry.register(
+            "snapshot_streams_written",
+            "Streams written by snapshots",
+            snapshot_streams.clone(),
+        );
+        registry.register(
+            "commit_duration_seconds",
+            "Duration of one sync-mode group commit",
+            commit_duration.clone(),
+        );
+        registry.register(
+            "persist_errors",
+            "Persistence failures",
+            persist_errors.clone(),
+        );
+        registry.register(
+            "http_responses",
+            "HTTP responses by status",
+            responses.clone(),
+        );
+        let http = TransportLabels {
+            transport: "http".into(),
+        };
+        let accepted_http = accepted.get_or_create(&http).clone();
+        let batches_http = batches.get_or_create(&http).clone();
+        Self {
+            registry,
+            accepted,
+            rejected,
+            batches,
+            batch_latency,
+            streams,
+            ws_clients,
+            snapshot_duration,
+            snapshot_streams,
+            commit_duration,
+            persist_errors,
+            responses,
+            accepted_http,
+            batches_http,
+        }
+    }
+
+    /// Counts an accepted HTTP batch of `n` samples.
+    pub fn http_accepted(&self, n: u64) {
+        self.accepted_http.inc_by(n);
+        self.batches_http.inc();
+    }
+
+    /// Counts a rejected batch of `n` samples.
+    pub fn rejected(&self, transport: &str, reason: &str, n: u64) {
+        self.rejected
+            .get_or_create(&RejectLabels {
+                transport: transport.into(),
+                reason: reason.into(),
+            })
+            .inc_by(n.max(1));
+    }
+
+    /// The OpenMetrics text exposition (which Prometheus reads).
+    #[must_use]
+    pub fn render(&self) -> String {
+        let mut out = String::new();
+        if prometheus_client::encoding::text::encode(&mut out, &self.registry).is_err() {
+            out.clear();
+        }
+        out
+    }
+}
