@@ -1,0 +1,116 @@
+//! Engine ingest throughput: 1,000-sample batches round-robin into 10,000
+//! streams, on one thread and on two threads (each owning half the streams).
+//! Samples are at 1 kHz with `history_s = 1`, so every stream keeps ~1,000
+//! history entries (≈ 640 MB for all 10,000) — the steady state of a fleet.
+//! Run: `cargo bench -p orient-engine --bench ingest`.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use orient_engine::{Engine, EngineConfig, RawStreamConfig, Sample, StreamId};
+use std::hint::black_box;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+const STREAMS: usize = 10_000;
+const BATCH: usize = 1_000;
+const DT_NS: u64 = 1_000_000;
+
+struct Fleet {
+    engine: Arc<Engine>,
+    ids: Vec<String>,
+    /// Next batch's first sample time, per stream.
+    next_t: Vec<u64>,
+}
+
+fn fleet() -> Fleet {
+    let engine = Arc::new(Engine::new(EngineConfig::default(), Vec::new()));
+    let ids: Vec<String> = (0..STREAMS).map(|i| format!("robot-{i:05}")).collect();
+    for id in &ids {
+        let raw = RawStreamConfig {
+            history_s: Some(1.0),
+            ..Default::default()
+        };
+        engine.put(&StreamId::parse(id).expect("valid id"), &raw).expect("create");
+    }
+    Fleet {
+        engine,
+        ids,
+        next_t: vec![0; STREAMS],
+    }
+}
+
+/// Ingests `n` batches into the streams `range` (round-robin), reusing `buf`.
+fn run(f: &Engine, ids: &[String], next_t: &mut [u64], buf: &mut [Sample], n: u64, cursor: &mut usize) {
+    for _ in 0..n {
+        let i = *cursor % ids.len();
+        *cursor += 1;
+        let t0 = next_t[i];
+        for (k, s) in buf.iter_mut().enumerate() {
+            s.t_ns = t0 + k as u64 * DT_NS;
+        }
+        next_t[i] = t0 + BATCH as u64 * DT_NS;
+        black_box(f.ingest(&ids[i], buf).expect("valid batch"));
+    }
+}
+
+fn template() -> Vec<Sample> {
+    (0..BATCH)
+        .map(|k| {
+            let s = k as f64 * 1e-3;
+            Sample {
+                t_ns: 0,
+                gyro: [0.3 * (2.0 * s).sin(), 0.2 * (3.0 * s).cos(), 0.5],
+            }
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("engine_ingest");
+    g.throughput(Throughput::Elements(BATCH as u64));
+    g.sample_size(20).measurement_time(Duration::from_secs(5)).warm_up_time(Duration::from_secs(2));
+
+    let mut f = fleet();
+    let mut buf = template();
+    let mut cursor = 0;
+    g.bench_function("1000-sample batches, 10000 streams, 1 thread", |b| {
+        b.iter_custom(|iters| {
+            let start = Instant::now();
+            run(&f.engine, &f.ids, &mut f.next_t, &mut buf, iters, &mut cursor);
+            start.elapsed()
+        })
+    });
+
+    // Two threads, each owning half the streams: no shared stream, so only the
+    // registry's shard locks are shared. Time = wall time for 2 × iters / 2
+    // batches, reported per batch.
+    let half = STREAMS / 2;
+    let (ids_a, ids_b) = f.ids.split_at(half);
+    let (ids_a, ids_b) = (ids_a.to_vec(), ids_b.to_vec());
+    let (mut ta, mut tb) = {
+        let (a, b) = f.next_t.split_at(half);
+        (a.to_vec(), b.to_vec())
+    };
+    let (mut ca, mut cb) = (0usize, 0usize);
+    g.bench_function("1000-sample batches, 10000 streams, 2 threads", |b| {
+        b.iter_custom(|iters| {
+            let per = iters.div_ceil(2);
+            let engine = &f.engine;
+            let start = Instant::now();
+            std::thread::scope(|s| {
+                s.spawn(|| {
+                    let mut buf = template();
+                    run(engine, &ids_a, &mut ta, &mut buf, per, &mut ca);
+                });
+                s.spawn(|| {
+                    let mut buf = template();
+                    run(engine, &ids_b, &mut tb, &mut buf, per, &mut cb);
+                });
+            });
+            start.elapsed().mul_f64(iters as f64 / (2 * per) as f64)
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
