@@ -1,0 +1,73 @@
+//! Configuration: the shipped example files parse and validate, flags beat
+//! the file, and an open API on a non-loopback address is refused.
+
+use clap::Parser;
+use orientd::config::{Durability, RawConfig, Shm};
+use std::path::PathBuf;
+
+fn deploy(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../deploy").join(name)
+}
+
+fn parse(args: &[&str]) -> anyhow::Result<orientd::Config> {
+    let mut v = vec!["orientd"];
+    v.extend_from_slice(args);
+    RawConfig::try_parse_from(v)?.validate()
+}
+
+#[test]
+fn defaults_are_the_contracts() {
+    let c = parse(&[]).unwrap();
+    assert_eq!(c.listen.to_string(), "127.0.0.1:8080");
+    assert_eq!(c.data_dir, PathBuf::from("./data"));
+    assert_eq!(c.durability, Durability::Snapshot);
+    assert_eq!(c.snapshot_interval.as_millis(), 100);
+    assert!(c.auth.is_none());
+    assert_eq!(c.shm, Shm::Enabled);
+    assert_eq!(c.max_body_bytes, 8 * 1024 * 1024);
+}
+
+#[test]
+fn example_config_parses_and_flags_win() {
+    let file = deploy("orientd.toml");
+    let c = parse(&["--config", file.to_str().unwrap()]).unwrap();
+    assert_eq!(c.listen.to_string(), "127.0.0.1:8080");
+    assert_eq!(c.durability, Durability::Snapshot);
+    let c = parse(&["--config", file.to_str().unwrap(), "--durability", "sync", "--listen", "127.0.0.1:0"]).unwrap();
+    assert_eq!(c.durability, Durability::Sync);
+    assert_eq!(c.listen.port(), 0);
+}
+
+#[test]
+fn example_auth_file_parses() {
+    let file = deploy("auth.example.toml");
+    let c = parse(&["--auth-file", file.to_str().unwrap(), "--listen", "0.0.0.0:0"]).unwrap();
+    assert!(c.auth.is_some(), "auth on, so a non-loopback address is fine");
+}
+
+#[test]
+fn open_api_on_non_loopback_is_refused() {
+    let err = parse(&["--listen", "0.0.0.0:8080"]).unwrap_err();
+    assert!(err.to_string().contains("--auth-file"), "{err}");
+    assert!(parse(&["--listen", "0.0.0.0:8080", "--insecure"]).is_ok());
+    assert!(parse(&["--listen", "[::1]:0"]).is_ok(), "IPv6 loopback is loopback");
+}
+
+#[test]
+fn bad_values_are_refused() {
+    for args in [
+        &["--snapshot-interval-ms", "0"][..],
+        &["--durability", "sometimes"],
+        &["--listen", "nowhere"],
+        &["--max-body-bytes", "10"],
+        &["--shm-prefix", "a/b"],
+        &["--config", "/nonexistent/orientd.toml"],
+    ] {
+        assert!(parse(args).is_err(), "{args:?}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "listen = \"127.0.0.1:1\"\nunknown_key = 3\n").unwrap();
+    let err = parse(&["--config", bad.to_str().unwrap()]).unwrap_err();
+    assert!(format!("{err:#}").contains("unknown"), "{err:#}");
+}
