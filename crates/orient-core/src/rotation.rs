@@ -125,31 +125,42 @@ pub struct Euler {
     pub yaw: f64,
 }
 
+/// Below this `cos(pitch)` (≈ 1e-13 rad from ±π/2) roll and yaw are treated as
+/// inseparable (gimbal lock) and roll is reported as 0; that costs a rotation
+/// error of about twice this value (rad) at most. (At exact lock, rounding
+/// leaves `cos(pitch)` below 6e-16, far under the threshold.)
+const GIMBAL_COS: f64 = 1e-13;
+
 /// Euler angles of a unit quaternion (see [`Euler`]). At gimbal lock
 /// (`|pitch| = π/2`) roll and yaw are not separable; roll is reported as 0
 /// and the whole rotation about z goes into yaw, so that [`from_euler`] of the
 /// result gives the same rotation back.
+///
+/// Method (robust near gimbal lock, after M. Day, "Extracting Euler angles
+/// from a rotation matrix"): roll from the last row, `pitch = atan2(−R₂₀,
+/// ‖(R₀₀, R₁₀)‖)` (accurate to rounding even at ±π/2, unlike `asin`), and yaw
+/// from `R · Rx(roll)ᵀ = Rz(yaw) Ry(pitch)`, whose entries `(0,1) = −sin yaw`
+/// and `(1,1) = cos yaw` do not vanish at gimbal lock. Near lock the roll is
+/// ill-conditioned, but yaw is computed *for that roll*, so
+/// `from_euler(to_euler(q))` is `q` to about 2e-13 rad everywhere (to rounding
+/// away from the lock threshold); the former `asin` form was off by up to
+/// 1.4e-6 rad within 1.4e-6 rad of ±π/2.
 #[must_use]
 pub fn to_euler(q: &Quat) -> Euler {
     let r = to_matrix(q);
     // R = Rz Ry Rx  =>  R20 = −sin p, R21 = cos p sin r, R22 = cos p cos r,
     //                    R10 = sin y cos p, R00 = cos y cos p.
-    let sp = (-r[(2, 0)]).clamp(-1.0, 1.0);
-    let pitch = sp.asin();
-    if sp.abs() < 1.0 - 1e-12 {
-        Euler {
-            roll: r[(2, 1)].atan2(r[(2, 2)]),
-            pitch,
-            yaw: r[(1, 0)].atan2(r[(0, 0)]),
-        }
+    let cp = r[(0, 0)].hypot(r[(1, 0)]);
+    let pitch = (-r[(2, 0)]).atan2(cp);
+    let roll = if cp > GIMBAL_COS {
+        r[(2, 1)].atan2(r[(2, 2)])
     } else {
-        // cos p = 0: R01 = −sin y (with roll = 0), R11 = cos y.
-        Euler {
-            roll: 0.0,
-            pitch: sp.signum() * std::f64::consts::FRAC_PI_2,
-            yaw: (-r[(0, 1)]).atan2(r[(1, 1)]),
-        }
-    }
+        0.0
+    };
+    let (sr, cr) = roll.sin_cos();
+    // M = R Rx(roll)ᵀ: M01 = R01 cr − R02 sr = −sin y, M11 = R11 cr − R12 sr = cos y.
+    let yaw = (r[(0, 2)] * sr - r[(0, 1)] * cr).atan2(r[(1, 1)] * cr - r[(1, 2)] * sr);
+    Euler { roll, pitch, yaw }
 }
 
 /// The unit quaternion `qz(yaw) ⊗ qy(pitch) ⊗ qx(roll)` (see [`Euler`]).
