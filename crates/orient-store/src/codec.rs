@@ -1,0 +1,567 @@
+//! The value encoding of one [`StreamSnapshot`]: explicit, versioned,
+//! little-endian, with a CRC-32 trailer; and its validating decoder.
+//!
+//! Framing (fixed for every version, so a reader can always check it):
+//! `[u16 version][body …][u32 crc32]`, where the CRC (IEEE, as `crc32fast`
+//! computes it) covers every byte before it, version included.
+//!
+//! Body of version 1 (all integers and `f64`s little-endian; `f64` is its IEEE
+//! bit pattern, so values round-trip bit for bit):
+//!
+//! | field | encoding |
+//! | --- | --- |
+//! | id | `u16` length, then that many ASCII bytes (must equal the key) |
+//! | shm_key | `u64` |
+//! | config.initial_attitude | 4 × `f64`, `[x, y, z, w]` |
+//! | config.gyro_frame | `u8`: 0 body, 1 world |
+//! | config.integrator | `u8`: 0 euler, 1 exp, 2 coning |
+//! | config.max_rate, max_gap_s, history_s | 3 × `f64` |
+//! | config.body | `f64` mass_kg, 3 × `f64` point_m, 3 × `f64` point_velocity_mps |
+//! | propagator.q | 4 × `f64`, `[x, y, z, w]` |
+//! | propagator.len | `u8`, ≤ 3 |
+//! | propagator.knots | always 3 × (`u64` t_ns, 3 × `f64` rate): unused knots too, so that a restored state compares equal |
+//! | counters.accepted, counters.gaps | 2 × `u64` |
+//! | counters.rejected | `u8` count n (≤ the engine's reasons), then n × `u64` in `RejectReason::ALL` order; reasons added later read as 0 |
+//! | history | `u64` count, then count × (`u64` t_ns, 4 × `f64` q, 3 × `f64` body_rate): 64 bytes an entry, oldest first |
+//!
+//! The decoder never panics and never allocates more than the record's own
+//! length justifies: every length is checked against the bytes that remain.
+//! Beyond the framing it checks what the engine relies on: the id is a valid
+//! stream id equal to the key, the configuration passes
+//! [`StreamConfig::validate`], every float is finite, `len ≤ 3`, and knot and
+//! history times strictly increase.
+
+use orient_core::integrate::{Knot, PropagatorState};
+use orient_core::quat::{Quat, Vec3, from_xyzw, to_xyzw};
+use orient_engine::{
+    Body, Counters, GyroFrame, HistoryEntry, Integrator, RawBody, RawStreamConfig, RejectReason,
+    StreamConfig, StreamId, StreamSnapshot,
+};
+
+/// The record version this build writes (and the only one it reads).
+pub const FORMAT_VERSION: u16 = 1;
+
+/// Bytes of one history entry in the encoding.
+pub const HISTORY_ENTRY_BYTES: usize = 8 + 4 * 8 + 3 * 8;
+
+/// Bytes of everything but the id and the history (version, fixed body, CRC),
+/// for a record with all of the engine's rejection reasons.
+const FIXED_BYTES: usize = 2 // version
+    + 2 // id length
+    + 8 // shm_key
+    + 4 * 8 + 1 + 1 + 3 * 8 + 7 * 8 // config
+    + 4 * 8 + 1 + 3 * (8 + 3 * 8) // propagator
+    + 8 + 8 + 1 + RejectReason::ALL.len() * 8 // counters
+    + 8 // history count
+    + 4; // crc
+
+/// Why a stored record could not be decoded.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum DecodeError {
+    /// The record ended before the named field.
+    #[error("record is truncated: it ends before {field}")]
+    Truncated {
+        /// The field that did not fit.
+        field: &'static str,
+    },
+    /// The CRC-32 trailer does not match the bytes (a damaged value).
+    #[error("checksum mismatch: stored {stored:#010x}, computed {computed:#010x}")]
+    Checksum {
+        /// CRC in the record.
+        stored: u32,
+        /// CRC of the record's bytes.
+        computed: u32,
+    },
+    /// A record version this build does not know (written by a newer build,
+    /// or damaged).
+    #[error("unknown record version {found} (this build reads version {supported})")]
+    UnknownVersion {
+        /// The version in the record.
+        found: u16,
+        /// [`FORMAT_VERSION`].
+        supported: u16,
+    },
+    /// Bytes left over after the last field.
+    #[error("{count} unexpected bytes after the record's last field")]
+    TrailingBytes {
+        /// How many.
+        count: usize,
+    },
+    /// A field holds a value the engine cannot hold.
+    #[error("invalid {field}: {reason}")]
+    Invalid {
+        /// The field.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+fn invalid(field: &'static str, reason: impl Into<String>) -> DecodeError {
+    DecodeError::Invalid {
+        field,
+        reason: reason.into(),
+    }
+}
+
+/// The encoded size of `snap`, in bytes.
+#[must_use]
+pub fn encoded_len(snap: &StreamSnapshot) -> usize {
+    FIXED_BYTES + snap.id.len() + snap.history.len() * HISTORY_ENTRY_BYTES
+}
+
+/// Encodes `snap` (the current [`FORMAT_VERSION`]) into a new buffer.
+///
+/// An id longer than `u16::MAX` bytes cannot occur (the engine's ids are at
+/// most 128 bytes); it would be cut, and the record would then fail to decode.
+#[must_use]
+pub fn encode(snap: &StreamSnapshot) -> Vec<u8> {
+    let mut out = Vec::new();
+    encode_into(snap, &mut out);
+    out
+}
+
+/// Encodes `snap` into `out`, replacing its contents (reuse one buffer for many
+/// records).
+pub fn encode_into(snap: &StreamSnapshot, out: &mut Vec<u8>) {
+    out.clear();
+    out.reserve(encoded_len(snap));
+    let mut w = Writer(out);
+    w.u16(FORMAT_VERSION);
+    let id = snap.id.as_bytes();
+    let id = &id[..id.len().min(usize::from(u16::MAX))];
+    w.u16(id.len() as u16);
+    w.0.extend_from_slice(id);
+    w.u64(snap.shm_key);
+
+    let c = &snap.config;
+    w.quat(&c.initial_attitude);
+    w.u8(match c.gyro_frame {
+        GyroFrame::Body => 0,
+        GyroFrame::World => 1,
+    });
+    w.u8(match c.integrator {
+        Integrator::Euler => 0,
+        Integrator::Exp => 1,
+        Integrator::Coning => 2,
+    });
+    w.f64(c.max_rate);
+    w.f64(c.max_gap_s);
+    w.f64(c.history_s);
+    w.f64(c.body.mass_kg);
+    w.vec3(&c.body.point_m);
+    w.vec3(&c.body.point_velocity_mps);
+
+    let p = &snap.propagator;
+    w.quat(&p.q);
+    w.u8(p.len);
+    for k in &p.knots {
+        w.u64(k.t_ns);
+        w.vec3(&k.rate);
+    }
+
+    let k = &snap.counters;
+    w.u64(k.accepted);
+    w.u64(k.gaps);
+    w.u8(k.rejected.len() as u8);
+    for &r in &k.rejected {
+        w.u64(r);
+    }
+
+    w.u64(snap.history.len() as u64);
+    for e in &snap.history {
+        w.u64(e.t_ns);
+        w.quat(&e.q);
+        w.vec3(&e.body_rate);
+    }
+    let crc = crc32fast::hash(w.0);
+    w.u32(crc);
+}
+
+struct Writer<'a>(&'a mut Vec<u8>);
+
+impl Writer<'_> {
+    fn u8(&mut self, v: u8) {
+        self.0.push(v);
+    }
+    fn u16(&mut self, v: u16) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn u32(&mut self, v: u32) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64(&mut self, v: f64) {
+        self.u64(v.to_bits());
+    }
+    fn vec3(&mut self, v: &Vec3) {
+        self.f64(v.x);
+        self.f64(v.y);
+        self.f64(v.z);
+    }
+    fn quat(&mut self, q: &Quat) {
+        for x in to_xyzw(q) {
+            self.f64(x);
+        }
+    }
+}
+
+struct Reader<'a> {
+    buf: &'a [u8],
+}
+
+impl<'a> Reader<'a> {
+    fn take<const N: usize>(&mut self, field: &'static str) -> Result<[u8; N], DecodeError> {
+        let (head, rest) = self
+            .buf
+            .split_first_chunk::<N>()
+            .ok_or(DecodeError::Truncated { field })?;
+        self.buf = rest;
+        Ok(*head)
+    }
+    fn bytes(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], DecodeError> {
+        if self.buf.len() < n {
+            return Err(DecodeError::Truncated { field });
+        }
+        let (head, rest) = self.buf.split_at(n);
+        self.buf = rest;
+        Ok(head)
+    }
+    fn u8(&mut self, field: &'static str) -> Result<u8, DecodeError> {
+        Ok(self.take::<1>(field)?[0])
+    }
+    fn u16(&mut self, field: &'static str) -> Result<u16, DecodeError> {
+        Ok(u16::from_le_bytes(self.take(field)?))
+    }
+    fn u64(&mut self, field: &'static str) -> Result<u64, DecodeError> {
+        Ok(u64::from_le_bytes(self.take(field)?))
+    }
+    /// A finite `f64`.
+    fn f64(&mut self, field: &'static str) -> Result<f64, DecodeError> {
+        let v = f64::from_bits(self.u64(field)?);
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(invalid(field, format!("{v} is not finite")))
+        }
+    }
+    fn vec3(&mut self, field: &'static str) -> Result<Vec3, DecodeError> {
+        Ok(Vec3::new(
+            self.f64(field)?,
+            self.f64(field)?,
+            self.f64(field)?,
+        ))
+    }
+    fn xyzw(&mut self, field: &'static str) -> Result<[f64; 4], DecodeError> {
+        Ok([
+            self.f64(field)?,
+            self.f64(field)?,
+            self.f64(field)?,
+            self.f64(field)?,
+        ])
+    }
+}
+
+/// Decodes the record stored under `key`, checking it (see the module docs).
+pub fn decode(key: &str, bytes: &[u8]) -> Result<StreamSnapshot, DecodeError> {
+    let Some((body, crc)) = bytes.split_last_chunk::<4>() else {
+        return Err(DecodeError::Truncated { field: "checksum" });
+    };
+    let stored = u32::from_le_bytes(*crc);
+    let computed = crc32fast::hash(body);
+    if stored != computed {
+        return Err(DecodeError::Checksum { stored, computed });
+    }
+    let mut r = Reader { buf: body };
+    let found = r.u16("version")?;
+    if found != FORMAT_VERSION {
+        return Err(DecodeError::UnknownVersion {
+            found,
+            supported: FORMAT_VERSION,
+        });
+    }
+    let snap = decode_v1(key, &mut r)?;
+    if !r.buf.is_empty() {
+        return Err(DecodeError::TrailingBytes { count: r.buf.len() });
+    }
+    Ok(snap)
+}
+
+fn decode_v1(key: &str, r: &mut Reader<'_>) -> Result<StreamSnapshot, DecodeError> {
+    let id_len = usize::from(r.u16("id length")?);
+    let id =
+        std::str::from_utf8(r.bytes(id_len, "id")?).map_err(|e| invalid("id", e.to_string()))?;
+    StreamId::parse(id).map_err(|e| invalid("id", e.to_string()))?;
+    if id != key {
+        return Err(invalid(
+            "id",
+            format!("{id:?} differs from its key {key:?}"),
+        ));
+    }
+    let shm_key = r.u64("shm_key")?;
+
+    let initial_attitude = r.xyzw("config.initial_attitude")?;
+    let gyro_frame = match r.u8("config.gyro_frame")? {
+        0 => GyroFrame::Body,
+        1 => GyroFrame::World,
+        t => return Err(invalid("config.gyro_frame", format!("unknown tag {t}"))),
+    };
+    let integrator = match r.u8("config.integrator")? {
+        0 => Integrator::Euler,
+        1 => Integrator::Exp,
+        2 => Integrator::Coning,
+        t => return Err(invalid("config.integrator", format!("unknown tag {t}"))),
+    };
+    let max_rate = r.f64("config.max_rate")?;
+    let max_gap_s = r.f64("config.max_gap_s")?;
+    let history_s = r.f64("config.history_s")?;
+    let body = Body {
+        mass_kg: r.f64("config.body.mass")?,
+        point_m: r.vec3("config.body.point")?,
+        point_velocity_mps: r.vec3("config.body.point_velocity")?,
+    };
+    let config = StreamConfig {
+        initial_attitude: from_xyzw(initial_attitude),
+        gyro_frame,
+        integrator,
+        max_rate,
+        max_gap_s,
+        history_s,
+        body,
+    };
+    // Validation as a check only: the stored values are kept bit for bit
+    // (validating normalises the attitude, which could move its last bits).
+    StreamConfig::validate(&RawStreamConfig {
+        initial_attitude: Some(initial_attitude),
+        gyro_frame: Some(gyro_frame),
+        integrator: Some(integrator),
+        max_rate: Some(max_rate),
+        max_gap_s: Some(max_gap_s),
+        history_s: Some(history_s),
+        body: Some(RawBody {
+            mass: Some(body.mass_kg),
+            point: Some(body.point_m.into()),
+            point_velocity: Some(body.point_velocity_mps.into()),
+        }),
+    })
+    .map_err(|e| invalid("config", e.to_string()))?;
+
+    let q = from_xyzw(r.xyzw("propagator.q")?);
+    let len = r.u8("propagator.len")?;
+    if len > 3 {
+        return Err(invalid("propagator.len", format!("{len} > 3")));
+    }
+    let mut knots = [Knot {
+        t_ns: 0,
+        rate: Vec3::zeros(),
+    }; 3];
+    for k in &mut knots {
+        k.t_ns = r.u64("propagator.knots")?;
+        k.rate = r.vec3("propagator.knots")?;
+    }
+    if knots[..usize::from(len)]
+        .windows(2)
+        .any(|w| w[1].t_ns <= w[0].t_ns)
+    {
+        return Err(invalid(
+            "propagator.knots",
+            "times do not strictly increase",
+        ));
+    }
+    let propagator = PropagatorState { q, knots, len };
+
+    let mut counters = Counters {
+        accepted: r.u64("counters.accepted")?,
+        gaps: r.u64("counters.gaps")?,
+        ..Counters::default()
+    };
+    let n = usize::from(r.u8("counters.rejected")?);
+    if n > counters.rejected.len() {
+        return Err(invalid(
+            "counters.rejected",
+            format!("{n} reasons, this build knows {}", counters.rejected.len()),
+        ));
+    }
+    for slot in &mut counters.rejected[..n] {
+        *slot = r.u64("counters.rejected")?;
+    }
+
+    let count = r.u64("history count")?;
+    let fits = usize::try_from(count)
+        .ok()
+        .and_then(|c| c.checked_mul(HISTORY_ENTRY_BYTES))
+        .is_some_and(|b| b <= r.buf.len());
+    if !fits {
+        return Err(DecodeError::Truncated { field: "history" });
+    }
+    // `fits` bounds `count` by the record's length, so this cannot truncate.
+    let mut history = Vec::with_capacity(count as usize);
+    let mut prev: Option<u64> = None;
+    for _ in 0..count {
+        let t_ns = r.u64("history")?;
+        if prev.is_some_and(|p| t_ns <= p) {
+            return Err(invalid("history", "times do not strictly increase"));
+        }
+        prev = Some(t_ns);
+        history.push(HistoryEntry {
+            t_ns,
+            q: from_xyzw(r.xyzw("history")?),
+            body_rate: r.vec3("history")?,
+        });
+    }
+
+    Ok(StreamSnapshot {
+        id: id.to_string(),
+        shm_key,
+        config,
+        propagator,
+        counters,
+        history,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> StreamSnapshot {
+        StreamSnapshot {
+            id: "imu-0".into(),
+            shm_key: 0xdead_beef_0123_4567,
+            config: StreamConfig::default(),
+            propagator: PropagatorState {
+                q: from_xyzw([0.0, 0.0, 0.6, 0.8]),
+                knots: [
+                    Knot {
+                        t_ns: 10,
+                        rate: Vec3::new(0.1, -0.2, 0.3),
+                    },
+                    Knot {
+                        t_ns: 20,
+                        rate: Vec3::new(-0.0, 1e-300, 5.0),
+                    },
+                    Knot {
+                        t_ns: 0,
+                        rate: Vec3::zeros(),
+                    },
+                ],
+                len: 2,
+            },
+            counters: Counters {
+                accepted: 2,
+                rejected: [1, 2, 3, 4, 5],
+                gaps: 0,
+            },
+            history: vec![
+                HistoryEntry {
+                    t_ns: 10,
+                    q: from_xyzw([0.0, 0.0, 0.0, 1.0]),
+                    body_rate: Vec3::new(0.1, -0.2, 0.3),
+                },
+                HistoryEntry {
+                    t_ns: 20,
+                    q: from_xyzw([0.0, 0.0, 0.6, 0.8]),
+                    body_rate: Vec3::new(-0.0, 1e-300, 5.0),
+                },
+            ],
+        }
+    }
+
+    #[test]
+    fn round_trip_is_exact_and_sized() {
+        let s = sample();
+        let b = encode(&s);
+        assert_eq!(b.len(), encoded_len(&s));
+        let d = decode("imu-0", &b).unwrap();
+        assert_eq!(d, s);
+        assert_eq!(encode(&d), b, "bit-identical re-encoding");
+    }
+
+    #[test]
+    fn every_truncation_and_every_bit_flip_is_an_error() {
+        let b = encode(&sample());
+        for n in 0..b.len() {
+            assert!(decode("imu-0", &b[..n]).is_err(), "truncated to {n}");
+        }
+        for i in 0..b.len() {
+            for bit in 0..8 {
+                let mut c = b.clone();
+                c[i] ^= 1 << bit;
+                assert!(decode("imu-0", &c).is_err(), "byte {i} bit {bit}");
+            }
+        }
+    }
+
+    /// Re-seals a body (everything but the CRC) with a correct CRC, to reach the
+    /// checks behind the checksum.
+    fn seal(mut body: Vec<u8>) -> Vec<u8> {
+        let crc = crc32fast::hash(&body);
+        body.extend_from_slice(&crc.to_le_bytes());
+        body
+    }
+
+    #[test]
+    fn checks_behind_the_checksum() {
+        let b = encode(&sample());
+        let body = b[..b.len() - 4].to_vec();
+
+        let mut v = body.clone();
+        v[0..2].copy_from_slice(&2u16.to_le_bytes());
+        assert_eq!(
+            decode("imu-0", &seal(v)),
+            Err(DecodeError::UnknownVersion {
+                found: 2,
+                supported: 1
+            })
+        );
+
+        assert!(matches!(
+            decode("other", &b),
+            Err(DecodeError::Invalid { field: "id", .. })
+        ));
+
+        let mut v = body.clone();
+        v.push(0);
+        assert_eq!(
+            decode("imu-0", &seal(v)),
+            Err(DecodeError::TrailingBytes { count: 1 })
+        );
+
+        // max_rate := NaN. Offset: version 2, id 2 + 5, shm_key 8, attitude 32,
+        // frame 1, integrator 1.
+        let off = 2 + 2 + 5 + 8 + 32 + 2;
+        let mut v = body.clone();
+        v[off..off + 8].copy_from_slice(&f64::NAN.to_bits().to_le_bytes());
+        assert!(matches!(
+            decode("imu-0", &seal(v)),
+            Err(DecodeError::Invalid {
+                field: "config.max_rate",
+                ..
+            })
+        ));
+
+        // max_rate := 0 (finite, but outside the configuration's range).
+        let mut v = body.clone();
+        v[off..off + 8].copy_from_slice(&0f64.to_bits().to_le_bytes());
+        assert!(matches!(
+            decode("imu-0", &seal(v)),
+            Err(DecodeError::Invalid {
+                field: "config",
+                ..
+            })
+        ));
+
+        // A history count far beyond the record's length: an error, no huge
+        // allocation.
+        let hist_count_off = body.len() - 2 * HISTORY_ENTRY_BYTES - 8;
+        let mut v = body.clone();
+        v[hist_count_off..hist_count_off + 8].copy_from_slice(&u64::MAX.to_le_bytes());
+        assert_eq!(
+            decode("imu-0", &seal(v)),
+            Err(DecodeError::Truncated { field: "history" })
+        );
+    }
+}
