@@ -139,14 +139,16 @@ impl RatePoly {
     /// last two when `prev2` is `None`.
     #[inline]
     fn fit(prev2: Option<&Knot>, prev1: &Knot, new: &Knot) -> Self {
+        // Divisions are the costly part of this step: one reciprocal per
+        // interval, then only multiplications.
         let h = ns_to_s(new.t_ns - prev1.t_ns);
         let a = prev1.rate;
-        let d2 = (new.rate - a) / h; // = b + c h
+        let d2 = (new.rate - a) * (1.0 / h); // = b + c h
         match prev2 {
             Some(k0) => {
                 let h1 = ns_to_s(prev1.t_ns - k0.t_ns);
-                let d0 = (a - k0.rate) / h1; // = b − c h1
-                let c = (d2 - d0) / (h1 + h);
+                let d0 = (a - k0.rate) * (1.0 / h1); // = b − c h1
+                let c = (d2 - d0) * (1.0 / (h1 + h));
                 Self {
                     a,
                     b: d2 - c * h,

@@ -319,7 +319,7 @@ async fn delete_stream(
 ) -> Result<StatusCode, ApiError> {
     st.engine.delete(id.as_str())?;
     st.metrics.streams.set(st.engine.len() as i64);
-    st.persist.after_delete().await?;
+    st.persist.after_write(id.as_str()).await?;
     Ok(StatusCode::NO_CONTENT)
 }
 

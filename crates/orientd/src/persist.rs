@@ -1,52 +1,201 @@
-//! The durability driver: connects the engine to the store according to
-//! `--durability` (none, snapshot, sync).
+//! The durability driver: connects the engine to the store (orient-store,
+//! redb) according to `--durability`.
+//!
+//! - `none`: nothing is opened or written.
+//! - `snapshot`: a thread (`orientd-snapshot`) drains the engine's dirty
+//!   streams every `--snapshot-interval-ms` and writes them in one fsynced
+//!   transaction. Each stream's snapshot is taken under its lock, so the disk
+//!   only ever holds states a stream really had.
+//! - `sync`: every mutating request waits for a group commit (orient-store's
+//!   `GroupCommitter`): concurrent requests share one transaction and fsync.
+//!
+//! In `snapshot` and `sync` a clean shutdown writes everything still dirty.
 
 use crate::config::{Config, Durability};
 use crate::error::ApiError;
 use crate::metrics::Metrics;
+use anyhow::Context;
 use orient_engine::Engine;
+use orient_store::{Flusher, GroupCommitter, Store};
+use parking_lot::{Condvar, Mutex, RwLock};
 use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
 
-/// The durability driver.
+struct SnapshotLoop {
+    flusher: Flusher,
+    engine: Arc<Engine>,
+    /// `true` once shutdown is requested; the condvar wakes the loop early.
+    stop: Arc<(Mutex<bool>, Condvar)>,
+    thread: Mutex<Option<JoinHandle<()>>>,
+}
+
+enum Inner {
+    None,
+    Snapshot(SnapshotLoop),
+    /// `None` after shutdown.
+    Sync(RwLock<Option<GroupCommitter>>),
+}
+
+/// The durability driver of one daemon.
 pub struct Persistence {
-    mode: Durability,
+    inner: Inner,
+}
+
+fn record(
+    metrics: &Metrics,
+    r: Result<&orient_store::FlushReport, &orient_store::StoreError>,
+    h: &prometheus_client::metrics::histogram::Histogram,
+) {
+    match r {
+        Ok(rep) if rep.written.streams + rep.written.deleted > 0 => {
+            h.observe((rep.drain + rep.written.encode + rep.written.commit).as_secs_f64());
+            metrics.snapshot_streams.inc_by(rep.written.streams as u64);
+        }
+        Ok(_) => {}
+        Err(e) => {
+            metrics.persist_errors.inc();
+            tracing::error!(error = %e, "writing state failed; will retry");
+        }
+    }
 }
 
 impl Persistence {
-    /// Opens the store (if any) and loads persisted streams into `engine`.
+    /// Opens the store in the data dir (per the durability mode), restores
+    /// every persisted stream into `engine`, and starts the background writer.
     pub fn open(
         config: &Config,
-        _engine: Arc<Engine>,
-        _metrics: Arc<Metrics>,
+        engine: Arc<Engine>,
+        metrics: Arc<Metrics>,
     ) -> anyhow::Result<Self> {
-        if config.durability != Durability::None {
-            anyhow::bail!(
-                "durability {:?} is not implemented yet: use --durability none",
-                config.durability
-            );
+        if config.durability == Durability::None {
+            return Ok(Self { inner: Inner::None });
         }
-        Ok(Self {
-            mode: config.durability,
-        })
+        let store = Arc::new(Store::open(&config.data_dir).with_context(|| {
+            format!("opening the state store in {}", config.data_dir.display())
+        })?);
+        let n = store
+            .restore_into(&engine)
+            .with_context(|| format!("loading state from {}", store.path().display()))?;
+        tracing::info!(streams = n, path = %store.path().display(), "state restored");
+        let inner = match config.durability {
+            Durability::None => Inner::None,
+            Durability::Snapshot => {
+                let stop = Arc::new((Mutex::new(false), Condvar::new()));
+                let flusher = Flusher::new(store);
+                let thread = spawn_snapshot_loop(
+                    flusher.clone(),
+                    engine.clone(),
+                    metrics,
+                    config.snapshot_interval,
+                    stop.clone(),
+                )?;
+                Inner::Snapshot(SnapshotLoop {
+                    flusher,
+                    engine,
+                    stop,
+                    thread: Mutex::new(Some(thread)),
+                })
+            }
+            Durability::Sync => {
+                let m = metrics.clone();
+                let committer = GroupCommitter::spawn_with_observer(
+                    store,
+                    engine,
+                    Box::new(move |round: &orient_store::RoundReport<'_>| {
+                        record(&m, round.outcome, &m.commit_duration);
+                    }),
+                )
+                .context("starting the group committer")?;
+                Inner::Sync(RwLock::new(Some(committer)))
+            }
+        };
+        Ok(Self { inner })
     }
 
-    /// Called after a stream changed; in sync mode waits for the commit.
-    pub async fn after_write(&self, _id: &str) -> Result<(), ApiError> {
-        match self.mode {
-            Durability::None | Durability::Snapshot => Ok(()),
-            Durability::Sync => Err(ApiError::Unavailable(
-                "sync durability is not implemented".into(),
+    /// Memory only (tests, `--durability none`).
+    #[must_use]
+    pub fn none() -> Self {
+        Self { inner: Inner::None }
+    }
+
+    /// Called after stream `id` changed (or was deleted); in `sync` mode
+    /// returns only once the change is on disk.
+    pub async fn after_write(&self, id: &str) -> Result<(), ApiError> {
+        let Inner::Sync(committer) = &self.inner else {
+            return Ok(());
+        };
+        let (tx, rx) = tokio::sync::oneshot::channel();
+        match committer.read().as_ref() {
+            Some(c) => c.commit_with(
+                id,
+                Box::new(move |r| {
+                    let _ = tx.send(r);
+                }),
+            ),
+            None => {
+                return Err(ApiError::Unavailable(
+                    "shutting down: not accepting writes".into(),
+                ));
+            }
+        }
+        match rx.await {
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(e)) => Err(ApiError::Unavailable(format!(
+                "the change was applied but could not be made durable: {e}"
+            ))),
+            Err(_) => Err(ApiError::Unavailable(
+                "the committer stopped before answering".into(),
             )),
         }
     }
 
-    /// Called after a stream was deleted.
-    pub async fn after_delete(&self) -> Result<(), ApiError> {
-        Ok(())
-    }
-
-    /// Final flush at shutdown.
+    /// Writes everything still dirty and stops the background writer.
     pub fn shutdown(&self) -> anyhow::Result<()> {
-        Ok(())
+        match &self.inner {
+            Inner::None => Ok(()),
+            Inner::Snapshot(s) => {
+                *s.stop.0.lock() = true;
+                s.stop.1.notify_all();
+                if let Some(t) = s.thread.lock().take() {
+                    let _ = t.join();
+                }
+                s.flusher.flush(&s.engine).context("final state flush")?;
+                Ok(())
+            }
+            Inner::Sync(c) => {
+                if let Some(c) = c.write().take() {
+                    c.shutdown().context("final state flush")?;
+                }
+                Ok(())
+            }
+        }
     }
+}
+
+fn spawn_snapshot_loop(
+    flusher: Flusher,
+    engine: Arc<Engine>,
+    metrics: Arc<Metrics>,
+    interval: Duration,
+    stop: Arc<(Mutex<bool>, Condvar)>,
+) -> anyhow::Result<JoinHandle<()>> {
+    std::thread::Builder::new()
+        .name("orientd-snapshot".into())
+        .spawn(move || {
+            loop {
+                {
+                    let mut stopped = stop.0.lock();
+                    if !*stopped {
+                        stop.1.wait_for(&mut stopped, interval);
+                    }
+                    if *stopped {
+                        return; // the final flush is shutdown()'s
+                    }
+                }
+                let r = flusher.flush(&engine);
+                record(&metrics, r.as_ref(), &metrics.snapshot_duration);
+            }
+        })
+        .context("starting the snapshot thread")
 }
