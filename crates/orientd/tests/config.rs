@@ -6,7 +6,9 @@ use orientd::config::{Durability, RawConfig, Shm};
 use std::path::PathBuf;
 
 fn deploy(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../deploy").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../deploy")
+        .join(name)
 }
 
 fn parse(args: &[&str]) -> anyhow::Result<orientd::Config> {
@@ -33,7 +35,15 @@ fn example_config_parses_and_flags_win() {
     let c = parse(&["--config", file.to_str().unwrap()]).unwrap();
     assert_eq!(c.listen.to_string(), "127.0.0.1:8080");
     assert_eq!(c.durability, Durability::Snapshot);
-    let c = parse(&["--config", file.to_str().unwrap(), "--durability", "sync", "--listen", "127.0.0.1:0"]).unwrap();
+    let c = parse(&[
+        "--config",
+        file.to_str().unwrap(),
+        "--durability",
+        "sync",
+        "--listen",
+        "127.0.0.1:0",
+    ])
+    .unwrap();
     assert_eq!(c.durability, Durability::Sync);
     assert_eq!(c.listen.port(), 0);
 }
@@ -41,8 +51,17 @@ fn example_config_parses_and_flags_win() {
 #[test]
 fn example_auth_file_parses() {
     let file = deploy("auth.example.toml");
-    let c = parse(&["--auth-file", file.to_str().unwrap(), "--listen", "0.0.0.0:0"]).unwrap();
-    assert!(c.auth.is_some(), "auth on, so a non-loopback address is fine");
+    let c = parse(&[
+        "--auth-file",
+        file.to_str().unwrap(),
+        "--listen",
+        "0.0.0.0:0",
+    ])
+    .unwrap();
+    assert!(
+        c.auth.is_some(),
+        "auth on, so a non-loopback address is fine"
+    );
 }
 
 #[test]
@@ -50,7 +69,10 @@ fn open_api_on_non_loopback_is_refused() {
     let err = parse(&["--listen", "0.0.0.0:8080"]).unwrap_err();
     assert!(err.to_string().contains("--auth-file"), "{err}");
     assert!(parse(&["--listen", "0.0.0.0:8080", "--insecure"]).is_ok());
-    assert!(parse(&["--listen", "[::1]:0"]).is_ok(), "IPv6 loopback is loopback");
+    assert!(
+        parse(&["--listen", "[::1]:0"]).is_ok(),
+        "IPv6 loopback is loopback"
+    );
 }
 
 #[test]
