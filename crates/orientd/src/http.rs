@@ -22,12 +22,14 @@ use axum::{Json, Router};
 use orient_engine::{Persisted, Sample, StreamId};
 use orient_wire::json::{
     AttitudeQuery, BatchOutcome, BodyPatch, IngestResponse, MultiIngestResponse,
-    MultiSamplesRequest, SamplesRequest, StreamConfigRequest, StreamList, WsQuery,
+    StreamConfigRequest, StreamList, WsQuery,
 };
 use orient_wire::pb;
 use prost::Message;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+mod body;
 
 /// The router over `state`, with auth, timeouts and problem+json fallbacks.
 pub fn router(state: Arc<AppState>) -> Router {
@@ -222,6 +224,19 @@ fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiErro
     })
 }
 
+/// Parses a JSON body that must be an object whose members named in
+/// `objects` are objects too (see [`body`]: the derived DTOs alone would also
+/// read a struct from an array).
+fn parse_object<T: serde::de::DeserializeOwned>(
+    bytes: &[u8],
+    what: &str,
+    objects: &[&str],
+) -> Result<T, ApiError> {
+    let v: serde_json::Value = parse_json(bytes)?;
+    body::check_objects(&v, what, objects).map_err(ApiError::BadRequest)?;
+    parse_json(bytes)
+}
+
 fn check_len(n: usize, st: &AppState) -> Result<(), ApiError> {
     let max = st.engine.config().max_batch;
     if n > max {
@@ -232,16 +247,9 @@ fn check_len(n: usize, st: &AppState) -> Result<(), ApiError> {
     Ok(())
 }
 
-fn samples_from_json(req: SamplesRequest, st: &AppState) -> Result<Vec<Sample>, ApiError> {
-    check_len(req.samples.len(), st)?;
-    Ok(req
-        .samples
-        .into_iter()
-        .map(|s| Sample {
-            t_ns: s.t_ns,
-            gyro: s.gyro,
-        })
-        .collect())
+fn samples_from_json(samples: Vec<Sample>, st: &AppState) -> Result<Vec<Sample>, ApiError> {
+    check_len(samples.len(), st)?;
+    Ok(samples)
 }
 
 fn samples_from_pb(b: &pb::SampleBatch, st: &AppState) -> Result<Vec<Sample>, ApiError> {
@@ -297,7 +305,7 @@ async fn put_stream(
                 "stream configuration must be application/json".into(),
             ));
         }
-        parse_json(&bytes)?
+        parse_object(&bytes, "the stream configuration", &["body"])?
     };
     let (view, how) = st.engine.put(&id, &raw_config(&req))?;
     st.metrics.streams.set(st.engine.len() as i64);
@@ -335,7 +343,7 @@ async fn patch_body(
             "the body patch must be application/json".into(),
         ));
     }
-    let patch: BodyPatch = parse_json(&bytes)?;
+    let patch: BodyPatch = parse_object(&bytes, "the body patch", &[])?;
     let view = st.engine.patch_body(id.as_str(), &raw_body(&patch))?;
     st.persist.after_write(id.as_str()).await?;
     Ok(Json(description(&view)).into_response())
@@ -376,7 +384,10 @@ async fn post_samples(
         let m = media(&headers)?;
         let bytes = read_body(&st, &headers, body).await?;
         let samples = match m {
-            Media::Json => samples_from_json(parse_json(&bytes)?, &st)?,
+            Media::Json => {
+                let body::SamplesBody(samples) = parse_json(&bytes)?;
+                samples_from_json(samples, &st)?
+            }
             Media::Protobuf => samples_from_pb(
                 &pb::SampleBatch::decode(bytes)
                     .map_err(|e| ApiError::BadRequest(format!("malformed protobuf body: {e}")))?,
@@ -413,12 +424,12 @@ async fn post_multi(
     // Per batch: the stream id and its samples, or why it could not be read.
     let batches: Vec<(String, Result<Vec<Sample>, ApiError>)> = match m {
         Media::Json => {
-            let req: MultiSamplesRequest = parse_json(&bytes)?;
-            req.batches
+            let body::MultiBody(batches) = parse_json(&bytes)?;
+            batches
                 .into_iter()
-                .map(|b| {
-                    let s = samples_from_json(SamplesRequest { samples: b.samples }, &st);
-                    (b.stream, s)
+                .map(|(stream, samples)| {
+                    let s = samples_from_json(samples, &st);
+                    (stream, s)
                 })
                 .collect()
         }
