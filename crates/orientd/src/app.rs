@@ -97,21 +97,64 @@ impl App {
 
     /// Serves on `listener` until `shutdown` completes, then stops accepting,
     /// finishes in-flight requests, closes WebSockets and flushes state.
+    ///
+    /// The accept loop is hyper-util's (not `axum::serve`) so that each
+    /// connection gets a header-read timeout: a client that opens a connection
+    /// and stalls (or trickles headers) is dropped after `request_timeout`
+    /// instead of holding a task and a socket forever.
     pub async fn serve(
         self,
         listener: TcpListener,
         shutdown: impl Future<Output = ()> + Send + 'static,
     ) -> anyhow::Result<()> {
+        use hyper_util::rt::{TokioExecutor, TokioIo, TokioTimer};
+        use hyper_util::server::conn::auto;
         let state = self.state.clone();
         let router = self.router();
-        let st = state.clone();
-        axum::serve(listener, router)
-            .with_graceful_shutdown(async move {
-                shutdown.await;
-                tracing::info!("shutdown requested: finishing in-flight requests");
-                st.begin_shutdown();
-            })
-            .await?;
+        let graceful = hyper_util::server::graceful::GracefulShutdown::new();
+        let header_timeout = state.config.request_timeout;
+        let mut shutdown = std::pin::pin!(shutdown);
+        loop {
+            tokio::select! {
+                accepted = listener.accept() => {
+                    let stream = match accepted {
+                        Ok((stream, _)) => stream,
+                        Err(e) => {
+                            // Out of file descriptors and the like: back off, keep serving.
+                            tracing::warn!(error = %e, "accept failed");
+                            tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+                            continue;
+                        }
+                    };
+                    let _ = stream.set_nodelay(true);
+                    let svc = hyper_util::service::TowerToHyperService::new(router.clone());
+                    let mut builder = auto::Builder::new(TokioExecutor::new());
+                    builder
+                        .http1()
+                        .timer(TokioTimer::new())
+                        .header_read_timeout(header_timeout);
+                    let conn = builder
+                        .serve_connection_with_upgrades(TokioIo::new(stream), svc)
+                        .into_owned();
+                    let conn = graceful.watch(conn);
+                    tokio::spawn(async move {
+                        if let Err(e) = conn.await {
+                            tracing::debug!(error = %e, "connection ended with an error");
+                        }
+                    });
+                }
+                () = &mut shutdown => break,
+            }
+        }
+        drop(listener);
+        tracing::info!("shutdown requested: finishing in-flight requests");
+        state.begin_shutdown();
+        if tokio::time::timeout(state.config.request_timeout, graceful.shutdown())
+            .await
+            .is_err()
+        {
+            tracing::warn!("some connections did not finish in time; closing them");
+        }
         state.persist.shutdown()?;
         tracing::info!("state flushed; bye");
         Ok(())

@@ -318,3 +318,53 @@ fn refuses_open_api_on_non_loopback() {
     assert!(out.stdout.is_empty(), "no listening line");
     assert!(String::from_utf8_lossy(&out.stderr).contains("--auth-file"));
 }
+
+#[test]
+fn stalled_clients_are_dropped_and_do_not_block_others() {
+    use std::io::{Read, Write};
+    let dir = tempfile::tempdir().unwrap();
+    let d = Daemon::start(
+        &dir.path().join("data"),
+        &["--durability", "none", "--request-timeout-ms", "300"],
+    );
+    let addr = d.base.trim_start_matches("http://").to_string();
+    // Fifty connections that send half a request head and then stall.
+    let mut stalled: Vec<std::net::TcpStream> = (0..50)
+        .map(|_| {
+            let mut s = std::net::TcpStream::connect(&addr).unwrap();
+            s.write_all(b"POST /v1/samples HTTP/1.1\r\nHost: x\r\nContent-Type: appl")
+                .unwrap();
+            s
+        })
+        .collect();
+    // Meanwhile the daemon serves everyone else.
+    d.put("live", json!({}));
+    assert_eq!(
+        d.post("live", &ramp(0, 10, 1_000_000, 1.0))
+            .unwrap()
+            .status(),
+        200
+    );
+    // And it hangs up on the stalled ones once the header timeout passes.
+    for s in &mut stalled {
+        s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        let mut buf = Vec::new();
+        let r = s.read_to_end(&mut buf);
+        assert!(r.is_ok(), "connection not closed by the daemon: {r:?}");
+    }
+    // A stalled body (headers complete, body never sent) gets a 408 problem.
+    let mut s = std::net::TcpStream::connect(&addr).unwrap();
+    s.write_all(b"POST /v1/streams/live/samples HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 100\r\n\r\n{\"sam")
+        .unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let mut buf = [0u8; 512];
+    let n = s.read(&mut buf).unwrap();
+    let head = String::from_utf8_lossy(&buf[..n]);
+    assert!(head.starts_with("HTTP/1.1 408"), "{head}");
+    assert!(head.contains("application/problem+json"), "{head}");
+    assert_eq!(
+        d.get("/v1/streams/live/attitude")["samples"],
+        10,
+        "nothing applied"
+    );
+}
