@@ -216,8 +216,15 @@ pub fn log(q: &Quat) -> Quat {
 #[must_use]
 pub fn from_rotation_vector(phi: &Vec3) -> Quat {
     let half = 0.5 * phi.norm();
-    let k = 0.5 * sinc(half);
-    quat(k * phi.x, k * phi.y, k * phi.z, half.cos())
+    // One sin_cos for both parts: this is the integrators' hot path.
+    let (s, c) = half.sin_cos();
+    let k = if half < SMALL_ANGLE {
+        let h2 = half * half;
+        0.5 * (1.0 - h2 / 6.0 + h2 * h2 / 120.0)
+    } else {
+        0.5 * s / half
+    };
+    quat(k * phi.x, k * phi.y, k * phi.z, c)
 }
 
 /// The rotation vector of a unit quaternion (`2 log q`), angle in [0, π]: the

@@ -1,7 +1,8 @@
 //! Engine ingest throughput: 1,000-sample batches round-robin into 10,000
 //! streams, on one thread and on two threads (each owning half the streams).
 //! Samples are at 1 kHz with `history_s = 1`, so every stream keeps ~1,000
-//! history entries (≈ 640 MB for all 10,000) — the steady state of a fleet.
+//! history entries (≈ 640 MB for all 10,000) — the steady state of a fleet,
+//! reached by two untimed batches per stream before measuring.
 //! Run: `cargo bench -p orient-engine --bench ingest`.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -31,11 +32,19 @@ fn fleet() -> Fleet {
         };
         engine.put(&StreamId::parse(id).expect("valid id"), &raw).expect("create");
     }
-    Fleet {
+    let mut f = Fleet {
         engine,
         ids,
         next_t: vec![0; STREAMS],
-    }
+    };
+    // Steady state before measuring: two batches per stream fill each history
+    // ring to its 1 s (so the timed loop measures ingest, not page faults of
+    // first-time allocation).
+    let mut buf = template();
+    let mut cursor = 0;
+    let ids = f.ids.clone();
+    run(&f.engine, &ids, &mut f.next_t, &mut buf, 2 * STREAMS as u64, &mut cursor);
+    f
 }
 
 /// Ingests `n` batches into the streams `range` (round-robin), reusing `buf`.
