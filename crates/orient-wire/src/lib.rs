@@ -13,12 +13,16 @@
 //!   (the single source of truth for protobuf bodies; see `build.rs`).
 //! - [`samples`]: conversions between the packed protobuf columns and plain
 //!   `(t_ns, gyro)` samples, and the shape and finiteness checks that go with them.
+//! - `shm` (feature `shm`): the `#[repr(C)]` iceoryx2 payloads of `proto/shm.md`
+//!   and their service names.
 //!
 //! Validation that needs a stream's state or config (monotonic `t_ns`, `max_rate`)
 //! is the engine's; this crate only checks what the bytes alone can tell.
 
 pub mod json;
 pub mod samples;
+#[cfg(feature = "shm")]
+pub mod shm;
 
 /// Protobuf messages of package `orientd.v1`, generated from `proto/orient.proto`.
 ///

@@ -1,0 +1,130 @@
+//! The engine-facing half: [`ShmSink`] turns engine updates into outbox
+//! entries and wakes the shared-memory thread, without ever blocking.
+
+use crate::stats::{Counters, add};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::ipc_threadsafe;
+use orient_core::quat::{Quat, Vec3};
+use orient_engine::{Body, Sink, Update};
+use parking_lot::Mutex;
+use std::collections::{HashMap, VecDeque};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// What the thread publishes for one update (the engine's [`Update`] without the id).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Pending {
+    pub shm_key: u64,
+    pub t_ns: Option<u64>,
+    pub attitude: Quat,
+    pub body_rate: Vec3,
+    pub body_angular_acceleration: Vec3,
+    pub samples: u64,
+    pub body: Body,
+}
+
+/// One outbox entry, in engine order.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Event {
+    Update(Pending),
+    /// The stream was deleted: drop its attitude service.
+    Removed(u64),
+}
+
+impl Event {
+    fn key(&self) -> u64 {
+        match self {
+            Event::Update(p) => p.shm_key,
+            Event::Removed(k) => *k,
+        }
+    }
+}
+
+/// Updates waiting for the thread. While `queue` has room every update is
+/// kept (subscribers see every update); once it is full, later events go to
+/// `overflow`, one per stream (the newest wins). Every `overflow` entry is
+/// newer than every `queue` entry of its stream, because the queue stays full
+/// until the thread takes both at once — so draining the queue, then the
+/// overflow, keeps each stream's order and always ends on its latest state.
+#[derive(Debug, Default)]
+pub(crate) struct Outbox {
+    pub queue: VecDeque<Event>,
+    pub overflow: HashMap<u64, Event>,
+}
+
+/// State shared by the sink, the thread and the handle.
+pub(crate) struct Shared {
+    pub outbox: Mutex<Outbox>,
+    pub capacity: usize,
+    /// True from the first event after the thread last drained until it drains
+    /// again: only the event that sets it pays for a notification.
+    pub wake_armed: AtomicBool,
+    /// Wakes the thread (private event service; ipc_threadsafe: Send + Sync).
+    pub wake: Notifier<ipc_threadsafe::Service>,
+    /// Set by shutdown; the thread exits at its next wake.
+    pub stop: AtomicBool,
+    pub counters: Counters,
+}
+
+impl std::fmt::Debug for Shared {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Shared")
+            .field("capacity", &self.capacity)
+            .field("stop", &self.stop)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Shared {
+    pub fn push(&self, ev: Event) {
+        {
+            let mut o = self.outbox.lock();
+            if o.overflow.is_empty() && o.queue.len() < self.capacity {
+                o.queue.push_back(ev);
+            } else if o.overflow.insert(ev.key(), ev).is_some() {
+                add(&self.counters.attitudes_coalesced, 1);
+            }
+        }
+        self.wake();
+    }
+
+    /// Wakes the thread unless a wake is already on its way (non-blocking: a
+    /// datagram `try_send`; a full socket means a wake is pending anyway).
+    pub fn wake(&self) {
+        if !self.wake_armed.swap(true, Ordering::AcqRel) {
+            let _ = self.wake.notify();
+        }
+    }
+
+    /// Takes everything queued, into `into` (which must be empty), re-arming the wake.
+    pub fn take(&self, into: &mut Outbox) {
+        self.wake_armed.store(false, Ordering::Release);
+        let mut o = self.outbox.lock();
+        std::mem::swap(&mut *o, into);
+    }
+}
+
+/// The engine sink of the shared-memory adapter (from [`crate::prepare`]).
+/// `on_update` copies the update into the outbox and returns; it never
+/// blocks on I/O.
+#[derive(Debug)]
+pub struct ShmSink {
+    pub(crate) shared: std::sync::Arc<Shared>,
+}
+
+impl Sink for ShmSink {
+    fn on_update(&self, u: &Update<'_>) {
+        self.shared.push(Event::Update(Pending {
+            shm_key: u.shm_key,
+            t_ns: u.t_ns,
+            attitude: u.attitude,
+            body_rate: u.body_rate,
+            body_angular_acceleration: u.body_angular_acceleration,
+            samples: u.samples,
+            body: u.body,
+        }));
+    }
+
+    fn on_removed(&self, _id: &str, shm_key: u64) {
+        self.shared.push(Event::Removed(shm_key));
+    }
+}

@@ -1,0 +1,680 @@
+//! The shared-memory thread: opens the services of `proto/shm.md`, waits in an
+//! iceoryx2 WaitSet, applies gyro batches to the engine, publishes results and
+//! attitudes, and cleans up after dead nodes. Also [`prepare`] and the handles.
+
+use crate::config::Settings;
+use crate::error::ShmError;
+use crate::sink::{Event, Outbox, Pending, Shared, ShmSink};
+use crate::stats::{ShmHooks, ShmStats, add, slot};
+use crate::{ShmConfig, stats};
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use orient_core::fictitious_forces;
+use orient_core::quat::to_xyzw;
+use orient_core::rotation::to_matrix;
+use orient_engine::{AttitudeView, Engine, IngestError, Sample};
+use orient_wire::shm::{
+    ATTITUDE_HAS_T, Attitude, GyroBatchHeader, GyroSample, IngestResult, NO_INDEX, STATUS_ACCEPTED,
+    STATUS_MALFORMED, STATUS_NON_FINITE, STATUS_OUT_OF_ORDER, STATUS_RATE_LIMIT, STATUS_TOO_LARGE,
+    STATUS_UNKNOWN_STREAM, ServiceNames,
+};
+use std::collections::HashMap;
+use std::collections::hash_map::Entry;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+/// The thread's ports use the single-threaded ipc flavour (faster; they never
+/// leave the thread). The sink's wake notifier is ipc_threadsafe; both
+/// interoperate on the same services.
+type S = ipc::Service;
+
+/// Gyro batches handled before the outbox is flushed again, so a flood of
+/// input cannot starve attitude publishing.
+const BATCHES_PER_PASS: usize = 256;
+
+fn service_name(name: &str) -> Result<ServiceName, ShmError> {
+    ServiceName::new(name).map_err(|e| ShmError::iox(format!("use service name {name:?}"), e))
+}
+
+fn node_builder(settings: &Settings, name: &str) -> Result<NodeBuilder, ShmError> {
+    let node_name =
+        NodeName::new(name).map_err(|e| ShmError::iox(format!("use node name {name:?}"), e))?;
+    // Signal handling off: the daemon's own SIGINT/SIGTERM handling stays in
+    // charge; iceoryx2 must not install handlers or swallow signals.
+    Ok(NodeBuilder::new()
+        .name(&node_name)
+        .config(&settings.iox)
+        .signal_handling_mode(SignalHandlingMode::Disabled))
+}
+
+/// Validates `config` and creates the engine sink and the handle that starts
+/// the thread once the engine exists.
+///
+/// Creates the daemon's private wake event service; fails if another live
+/// daemon already uses this prefix (and iceoryx2 root/prefix).
+pub fn prepare(config: ShmConfig) -> Result<(Arc<dyn orient_engine::Sink>, PendingShm), ShmError> {
+    let settings = config.validate()?;
+    let names = ServiceNames::new(&settings.raw.prefix);
+    let node = node_builder(&settings, "orientd-sink")?
+        .create::<ipc_threadsafe::Service>()
+        .map_err(|e| ShmError::iox("create the sink's iceoryx2 node", e))?;
+    node.try_cleanup_dead_nodes();
+    let wake_service = node
+        .service_builder(&service_name(&names.wake())?)
+        .event()
+        .max_notifiers(1)
+        .max_listeners(1)
+        .open_or_create()
+        .map_err(|e| ShmError::iox(format!("open service {}", names.wake()), e))?;
+    let wake = wake_service.notifier_builder().create().map_err(|e| {
+        ShmError::iox(
+            format!(
+                "create the wake notifier on {} (is another daemon using this prefix?)",
+                names.wake()
+            ),
+            e,
+        )
+    })?;
+    let shared = Arc::new(Shared {
+        outbox: parking_lot::Mutex::new(Outbox::default()),
+        capacity: settings.raw.outbox_capacity,
+        wake_armed: std::sync::atomic::AtomicBool::new(false),
+        wake,
+        stop: std::sync::atomic::AtomicBool::new(false),
+        counters: stats::Counters::default(),
+    });
+    let sink = Arc::new(ShmSink {
+        shared: shared.clone(),
+    });
+    Ok((
+        sink,
+        PendingShm {
+            settings,
+            shared,
+            _sink_node: node,
+        },
+    ))
+}
+
+/// The adapter between [`prepare`] and [`PendingShm::start`].
+pub struct PendingShm {
+    settings: Settings,
+    shared: Arc<Shared>,
+    /// Keeps the wake service alive (the notifier lives in the sink).
+    _sink_node: Node<ipc_threadsafe::Service>,
+}
+
+impl std::fmt::Debug for PendingShm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PendingShm")
+            .field("prefix", &self.settings.raw.prefix)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PendingShm {
+    /// Starts the shared-memory thread on `engine` (which must have been built
+    /// with this adapter's sink). Returns once every service is open, or with
+    /// the first error. `hooks` is told about every batch.
+    pub fn start(
+        self,
+        engine: Arc<Engine>,
+        hooks: Arc<dyn ShmHooks>,
+    ) -> Result<ShmHandle, ShmError> {
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        let shared = self.shared.clone();
+        let settings = self.settings.clone();
+        let thread = std::thread::Builder::new()
+            .name("orientd-shm".into())
+            .spawn(move || {
+                let (mut w, listeners) = match Worker::open(settings, engine, hooks, shared) {
+                    Ok(w) => {
+                        let _ = tx.send(Ok(()));
+                        w
+                    }
+                    Err(e) => {
+                        let _ = tx.send(Err(e));
+                        return;
+                    }
+                };
+                if let Err(e) = w.run(&listeners) {
+                    tracing::error!(error = %e, "shared-memory thread stopped");
+                }
+            })
+            .map_err(|e| ShmError::Thread(e.to_string()))?;
+        match rx.recv() {
+            Ok(Ok(())) => Ok(ShmHandle {
+                shared: self.shared,
+                thread: Some(thread),
+                _sink_node: Some(self._sink_node),
+            }),
+            Ok(Err(e)) => {
+                let _ = thread.join();
+                Err(e)
+            }
+            Err(_) => {
+                let _ = thread.join();
+                Err(ShmError::Thread("died while opening the services".into()))
+            }
+        }
+    }
+}
+
+/// The running adapter. [`ShmHandle::shutdown`] (or drop) stops and joins the thread.
+pub struct ShmHandle {
+    shared: Arc<Shared>,
+    thread: Option<JoinHandle<()>>,
+    _sink_node: Option<Node<ipc_threadsafe::Service>>,
+}
+
+impl std::fmt::Debug for ShmHandle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ShmHandle")
+            .field("running", &self.thread.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+impl ShmHandle {
+    /// Totals since start.
+    #[must_use]
+    pub fn stats(&self) -> ShmStats {
+        self.shared.counters.snapshot()
+    }
+
+    /// Stops the thread (its services close when it exits) and waits for it.
+    pub fn shutdown(mut self) {
+        self.stop();
+    }
+
+    fn stop(&mut self) {
+        if let Some(t) = self.thread.take() {
+            self.shared.stop.store(true, Ordering::Release);
+            // Force a notification: the armed flag may be set already.
+            let _ = self.shared.wake.notify();
+            if t.join().is_err() {
+                tracing::error!("shared-memory thread panicked");
+            }
+        }
+    }
+}
+
+impl Drop for ShmHandle {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// One stream's attitude ports.
+struct StreamPorts {
+    factory: PubSubFactory<S, Attitude, ()>,
+    publisher: Publisher<S, Attitude, ()>,
+    notifier: Notifier<S>,
+    /// Subscribers seen at the last tick (a new one gets the history and a wake).
+    subscribers_seen: usize,
+}
+
+/// The thread's listeners, kept apart from [`Worker`] because the WaitSet
+/// borrows them while the worker is borrowed mutably.
+struct Listeners {
+    gyro: Listener<S>,
+    wake: Listener<S>,
+}
+
+struct Worker {
+    settings: Settings,
+    names: ServiceNames,
+    engine: Arc<Engine>,
+    hooks: Arc<dyn ShmHooks>,
+    shared: Arc<Shared>,
+    node: Node<S>,
+    gyro: Subscriber<S, [GyroSample], GyroBatchHeader>,
+    results: Publisher<S, IngestResult, ()>,
+    streams: HashMap<u64, StreamPorts>,
+    /// Streams whose attitude service could not be opened, and when to retry.
+    failed: HashMap<u64, Instant>,
+    samples: Vec<Sample>,
+    outbox: Outbox,
+    last_cleanup: Instant,
+}
+
+impl Worker {
+    fn open(
+        settings: Settings,
+        engine: Arc<Engine>,
+        hooks: Arc<dyn ShmHooks>,
+        shared: Arc<Shared>,
+    ) -> Result<(Self, Listeners), ShmError> {
+        let c = &settings.raw;
+        let names = ServiceNames::new(&c.prefix);
+        let node = node_builder(&settings, "orientd")?
+            .create::<S>()
+            .map_err(|e| ShmError::iox("create the daemon's iceoryx2 node", e))?;
+        // Crashed daemons and clients of an earlier run must not block us.
+        node.try_cleanup_dead_nodes();
+        let max_nodes = c.max_clients + 4;
+
+        let gyro_name = service_name(&names.gyro())?;
+        let gyro = node
+            .service_builder(&gyro_name)
+            .publish_subscribe::<[GyroSample]>()
+            .user_header::<GyroBatchHeader>()
+            .enable_safe_overflow(false)
+            .history_size(0)
+            .subscriber_max_buffer_size(c.ingest_buffer)
+            .subscriber_max_borrowed_samples(2)
+            .max_publishers(c.max_clients)
+            .max_subscribers(1)
+            .max_nodes(max_nodes)
+            .open_or_create()
+            .map_err(|e| ShmError::iox(format!("open service {}", names.gyro()), e))?
+            .subscriber_builder()
+            .buffer_size(c.ingest_buffer)
+            .create()
+            .map_err(|e| {
+                ShmError::iox(
+                    format!(
+                        "subscribe to {} (is another daemon using this prefix?)",
+                        names.gyro()
+                    ),
+                    e,
+                )
+            })?;
+        let gyro_listener = node
+            .service_builder(&gyro_name)
+            .event()
+            .max_notifiers(c.max_clients)
+            .max_listeners(1)
+            .max_nodes(max_nodes)
+            .open_or_create()
+            .map_err(|e| ShmError::iox(format!("open event service {}", names.gyro()), e))?
+            .listener_builder()
+            .create()
+            .map_err(|e| ShmError::iox(format!("listen on {}", names.gyro()), e))?;
+        let wake_listener = node
+            .service_builder(&service_name(&names.wake())?)
+            .event()
+            .max_notifiers(1)
+            .max_listeners(1)
+            .open_or_create()
+            .map_err(|e| ShmError::iox(format!("open service {}", names.wake()), e))?
+            .listener_builder()
+            .create()
+            .map_err(|e| ShmError::iox(format!("listen on {}", names.wake()), e))?;
+        let results = node
+            .service_builder(&service_name(&names.results())?)
+            .publish_subscribe::<IngestResult>()
+            .enable_safe_overflow(true)
+            .history_size(0)
+            .subscriber_max_buffer_size(c.results_buffer)
+            .max_publishers(1)
+            .max_subscribers(c.max_subscribers)
+            .max_nodes(c.max_subscribers + 4)
+            .open_or_create()
+            .map_err(|e| ShmError::iox(format!("open service {}", names.results()), e))?
+            .publisher_builder()
+            .create()
+            .map_err(|e| ShmError::iox(format!("publish on {}", names.results()), e))?;
+        let mut w = Self {
+            names,
+            engine,
+            hooks,
+            shared,
+            node,
+            gyro,
+            results,
+            streams: HashMap::new(),
+            failed: HashMap::new(),
+            samples: Vec::new(),
+            outbox: Outbox::default(),
+            last_cleanup: Instant::now(),
+            settings,
+        };
+        // Streams that exist already (restored from disk) get their latest
+        // attitude published, so subscribers that survived a restart, and late
+        // joiners, see it.
+        for view in w.engine.list() {
+            if let Ok(a) = w.engine.attitude(&view.id) {
+                w.publish(&pending_of(view.shm_key, &a));
+            }
+        }
+        Ok((
+            w,
+            Listeners {
+                gyro: gyro_listener,
+                wake: wake_listener,
+            },
+        ))
+    }
+
+    fn run(&mut self, l: &Listeners) -> Result<(), ShmError> {
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<S>()
+            .map_err(|e| ShmError::iox("create the WaitSet", e))?;
+        let g_gyro = waitset
+            .attach_notification(&l.gyro)
+            .map_err(|e| ShmError::iox("attach the gyro listener", e))?;
+        let g_wake = waitset
+            .attach_notification(&l.wake)
+            .map_err(|e| ShmError::iox("attach the wake listener", e))?;
+        let g_tick = waitset
+            .attach_interval(self.settings.raw.tick)
+            .map_err(|e| ShmError::iox("attach the tick", e))?;
+        while !self.shared.stop.load(Ordering::Acquire) {
+            let mut tick = false;
+            let r = waitset.wait_and_process_once(|id| {
+                if id.has_event_from(&g_gyro) {
+                    let _ = l.gyro.try_wait(|_| {});
+                }
+                if id.has_event_from(&g_wake) {
+                    let _ = l.wake.try_wait(|_| {});
+                }
+                if id.has_event_from(&g_tick) {
+                    tick = true;
+                }
+                CallbackProgression::Continue
+            });
+            if let Err(e) = r {
+                tracing::warn!(error = ?e, "WaitSet wait failed");
+                std::thread::sleep(self.settings.raw.tick);
+            }
+            if self.shared.stop.load(Ordering::Acquire) {
+                break;
+            }
+            // Gyro batches are drained on every wake, not only on a gyro event:
+            // a client that forgets to notify is still served within one tick.
+            loop {
+                let n = self.drain_gyro();
+                self.flush();
+                if n < BATCHES_PER_PASS {
+                    break;
+                }
+            }
+            if tick {
+                self.on_tick();
+            }
+        }
+        // Publish what the last batches produced before the services close.
+        self.flush();
+        Ok(())
+    }
+
+    /// Handles up to [`BATCHES_PER_PASS`] gyro batches; returns how many.
+    fn drain_gyro(&mut self) -> usize {
+        let mut n = 0;
+        while n < BATCHES_PER_PASS {
+            let sample = match self.gyro.receive() {
+                Ok(Some(s)) => s,
+                Ok(None) => break,
+                Err(e) => {
+                    add(&self.shared.counters.receive_errors, 1);
+                    tracing::warn!(error = ?e, "receiving a gyro batch failed");
+                    break;
+                }
+            };
+            n += 1;
+            let header = *sample.user_header();
+            self.samples.clear();
+            self.samples.extend(sample.payload().iter().map(|g| Sample {
+                t_ns: g.t_ns,
+                gyro: g.gyro,
+            }));
+            // Release the shared-memory sample before the engine works on the copy.
+            drop(sample);
+            let result = self.ingest(header);
+            match self.results.send_copy(result) {
+                Ok(_) => add(&self.shared.counters.results_published, 1),
+                Err(e) => tracing::debug!(error = ?e, "publishing an ingest result failed"),
+            }
+        }
+        n
+    }
+
+    fn ingest(&mut self, h: GyroBatchHeader) -> IngestResult {
+        let len = self.samples.len() as u64;
+        let mut r = IngestResult {
+            shm_key: h.shm_key,
+            batch_seq: h.batch_seq,
+            accepted: 0,
+            t_ns: 0,
+            status: STATUS_ACCEPTED,
+            index: NO_INDEX,
+        };
+        let c = &self.shared.counters;
+        match self.engine.ingest_by_key(h.shm_key, &self.samples) {
+            Ok(ok) => {
+                add(&c.batches_accepted, 1);
+                add(&c.samples_accepted, len);
+                self.hooks.accepted(len);
+                r.accepted = len;
+                r.t_ns = ok.t_ns.unwrap_or(0);
+            }
+            Err(e) => {
+                let (status, index) = classify(&e);
+                r.status = status;
+                r.index = index.map_or(NO_INDEX, |i| u32::try_from(i).unwrap_or(NO_INDEX));
+                // As the engine counts: every sample of the batch, at least 1.
+                let n = len.max(1);
+                let label = c.reject(slot(e.reason()), n);
+                self.hooks.rejected(label, n);
+            }
+        }
+        r
+    }
+
+    /// Publishes everything in the outbox, in order.
+    fn flush(&mut self) {
+        let mut out = std::mem::take(&mut self.outbox);
+        self.shared.take(&mut out);
+        for ev in out.queue.drain(..) {
+            self.apply(ev);
+        }
+        for (_, ev) in out.overflow.drain() {
+            self.apply(ev);
+        }
+        self.outbox = out;
+    }
+
+    fn apply(&mut self, ev: Event) {
+        match ev {
+            Event::Update(p) => self.publish(&p),
+            Event::Removed(key) => {
+                if self.streams.remove(&key).is_some() {
+                    self.shared
+                        .counters
+                        .attitude_services
+                        .fetch_sub(1, Ordering::Relaxed);
+                }
+                self.failed.remove(&key);
+            }
+        }
+    }
+
+    fn publish(&mut self, p: &Pending) {
+        let c = &self.shared.counters;
+        let at_limit = self.streams.len() >= self.settings.raw.max_attitude_services;
+        let ports = match self.streams.entry(p.shm_key) {
+            Entry::Occupied(o) => o.into_mut(),
+            Entry::Vacant(v) => {
+                if self
+                    .failed
+                    .get(&p.shm_key)
+                    .is_some_and(|t| Instant::now() < *t)
+                {
+                    add(&c.attitude_errors, 1);
+                    return;
+                }
+                if at_limit {
+                    add(&c.attitude_refused, 1);
+                    return;
+                }
+                match open_stream(&self.node, &self.names, &self.settings, p.shm_key) {
+                    Ok(ports) => {
+                        self.failed.remove(&p.shm_key);
+                        add(&c.attitude_services, 1);
+                        v.insert(ports)
+                    }
+                    Err(e) => {
+                        tracing::warn!(error = %e, shm_key = p.shm_key, "no attitude service");
+                        add(&c.attitude_errors, 1);
+                        self.failed.insert(
+                            p.shm_key,
+                            Instant::now() + self.settings.raw.cleanup_interval,
+                        );
+                        return;
+                    }
+                }
+            }
+        };
+        match ports.publisher.send_copy(attitude_message(p)) {
+            Ok(_) => add(&c.attitudes_published, 1),
+            Err(e) => {
+                add(&c.attitude_errors, 1);
+                tracing::debug!(error = ?e, shm_key = p.shm_key, "publishing an attitude failed");
+            }
+        }
+        let _ = ports.notifier.notify();
+    }
+
+    fn on_tick(&mut self) {
+        // Late joiners: a publisher hands its history (the latest attitude) to
+        // a new subscriber only when it updates its connections, so do that
+        // when the subscriber count moved, and wake the newcomer.
+        for ports in self.streams.values_mut() {
+            let n = ports.factory.dynamic_config().number_of_subscribers();
+            if n != ports.subscribers_seen {
+                let _ = ports.publisher.update_connections();
+                if n > ports.subscribers_seen {
+                    let _ = ports.notifier.notify();
+                }
+                ports.subscribers_seen = n;
+            }
+        }
+        let _ = self.results.update_connections();
+        if self.last_cleanup.elapsed() >= self.settings.raw.cleanup_interval {
+            self.last_cleanup = Instant::now();
+            let state = self.node.try_cleanup_dead_nodes();
+            if state.cleanups > 0 {
+                add(&self.shared.counters.dead_nodes_cleaned, state.cleanups);
+                tracing::info!(cleaned = state.cleanups, "removed dead iceoryx2 nodes");
+            }
+        }
+    }
+}
+
+fn open_stream(
+    node: &Node<S>,
+    names: &ServiceNames,
+    settings: &Settings,
+    shm_key: u64,
+) -> Result<StreamPorts, ShmError> {
+    let c = &settings.raw;
+    let name_s = names.attitude(shm_key);
+    let name = service_name(&name_s)?;
+    let factory = node
+        .service_builder(&name)
+        .publish_subscribe::<Attitude>()
+        .enable_safe_overflow(true)
+        .history_size(1)
+        .subscriber_max_buffer_size(c.attitude_buffer)
+        .max_publishers(1)
+        .max_subscribers(c.max_subscribers)
+        .max_nodes(c.max_subscribers + 4)
+        .open_or_create()
+        .map_err(|e| ShmError::iox(format!("open service {name_s}"), e))?;
+    let publisher = factory
+        .publisher_builder()
+        .create()
+        .map_err(|e| ShmError::iox(format!("publish on {name_s}"), e))?;
+    let notifier = node
+        .service_builder(&name)
+        .event()
+        .max_notifiers(1)
+        .max_listeners(c.max_subscribers)
+        .max_nodes(c.max_subscribers + 4)
+        .open_or_create()
+        .map_err(|e| ShmError::iox(format!("open event service {name_s}"), e))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| ShmError::iox(format!("notify on {name_s}"), e))?;
+    let subscribers_seen = factory.dynamic_config().number_of_subscribers();
+    Ok(StreamPorts {
+        factory,
+        publisher,
+        notifier,
+        subscribers_seen,
+    })
+}
+
+/// The status code and offending index of a rejection.
+fn classify(e: &IngestError) -> (u32, Option<usize>) {
+    match e {
+        IngestError::NotFound(_) => (STATUS_UNKNOWN_STREAM, None),
+        IngestError::OutOfOrder { index, .. } => (STATUS_OUT_OF_ORDER, Some(*index)),
+        IngestError::NonFinite { index, .. } => (STATUS_NON_FINITE, Some(*index)),
+        IngestError::RateLimit { index, .. } => (STATUS_RATE_LIMIT, Some(*index)),
+        IngestError::TooLarge { .. } => (STATUS_TOO_LARGE, None),
+        // A reason added to the engine later: reported, never mistaken for success.
+        _ => (STATUS_MALFORMED, None),
+    }
+}
+
+pub(crate) fn pending_of(shm_key: u64, a: &AttitudeView) -> Pending {
+    Pending {
+        shm_key,
+        t_ns: a.t_ns,
+        attitude: a.attitude,
+        body_rate: a.body_rate,
+        body_angular_acceleration: a.body_angular_acceleration,
+        samples: a.samples,
+        body: a.body,
+    }
+}
+
+/// The wire message of an update: the same numbers HTTP's attitude and forces
+/// documents carry (contract formulas; body-frame forces).
+pub(crate) fn attitude_message(p: &Pending) -> Attitude {
+    let m = to_matrix(&p.attitude);
+    let b = &p.body;
+    let f = fictitious_forces(
+        b.mass_kg,
+        &p.body_rate,
+        &p.body_angular_acceleration,
+        &b.point_m,
+        &b.point_velocity_mps,
+    );
+    Attitude {
+        shm_key: p.shm_key,
+        t_ns: p.t_ns.unwrap_or(0),
+        samples: p.samples,
+        flags: if p.t_ns.is_some() { ATTITUDE_HAS_T } else { 0 },
+        reserved: 0,
+        quaternion: to_xyzw(&p.attitude),
+        matrix: [
+            m[(0, 0)],
+            m[(0, 1)],
+            m[(0, 2)],
+            m[(1, 0)],
+            m[(1, 1)],
+            m[(1, 2)],
+            m[(2, 0)],
+            m[(2, 1)],
+            m[(2, 2)],
+        ],
+        angular_velocity: p.body_rate.into(),
+        angular_acceleration: p.body_angular_acceleration.into(),
+        centrifugal: f.centrifugal.into(),
+        coriolis: f.coriolis.into(),
+        euler: f.euler.into(),
+        total: f.total.into(),
+    }
+}

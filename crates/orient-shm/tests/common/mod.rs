@@ -1,0 +1,302 @@
+//! Test helpers: an isolated iceoryx2 environment per test (own root path and
+//! file prefix, so parallel tests never collide), an in-process daemon
+//! (engine + adapter) and a Rust shared-memory client written from proto/shm.md.
+#![allow(dead_code)] // each test binary uses a different subset
+
+use iceoryx2::config::Config;
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use orient_engine::{Engine, EngineConfig, RawStreamConfig, Sample, StreamId};
+use orient_shm::{ShmConfig, ShmHandle, ShmHooks};
+use orient_wire::shm::{Attitude, GyroBatchHeader, GyroSample, IngestResult, ServiceNames};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// Generous: only bounds how long a broken test hangs (never asserted as speed).
+pub const TIMEOUT: Duration = Duration::from_secs(20);
+
+/// One test's private iceoryx2 world.
+pub struct Iox {
+    pub dir: tempfile::TempDir,
+    /// iceoryx2 root path (a temp dir).
+    pub root: PathBuf,
+    /// iceoryx2 file prefix (also names /dev/shm files).
+    pub iox_prefix: String,
+    /// orientd service-name prefix.
+    pub prefix: String,
+}
+
+impl Iox {
+    pub fn new(tag: &str) -> Self {
+        static N: AtomicU64 = AtomicU64::new(0);
+        let dir = tempfile::tempdir().expect("tempdir");
+        let root = dir.path().join("iox");
+        std::fs::create_dir_all(&root).expect("iox root");
+        let n = N.fetch_add(1, Ordering::Relaxed);
+        Self {
+            root,
+            iox_prefix: format!("ot{}n{n}_", std::process::id()),
+            prefix: format!("orientd-{tag}"),
+            dir,
+        }
+    }
+
+    pub fn shm_config(&self) -> ShmConfig {
+        ShmConfig {
+            prefix: self.prefix.clone(),
+            iceoryx_root: Some(self.root.clone()),
+            iceoryx_prefix: Some(self.iox_prefix.clone()),
+            // Short, so that late-joiner and cleanup paths run quickly in tests.
+            tick: Duration::from_millis(20),
+            cleanup_interval: Duration::from_millis(100),
+            ..ShmConfig::default()
+        }
+    }
+
+    pub fn iox_config(&self) -> Config {
+        let mut c = Config::default();
+        let root = format!("{}/", self.root.display());
+        c.global.set_root_path(&Path::new(root.as_bytes()).unwrap());
+        c.global.prefix = FileName::new(self.iox_prefix.as_bytes()).unwrap();
+        c
+    }
+
+    pub fn names(&self) -> ServiceNames {
+        ServiceNames::new(&self.prefix)
+    }
+
+    /// Environment for child processes (Python clients, Rust helper binaries).
+    pub fn env(&self) -> Vec<(String, String)> {
+        vec![
+            ("ORIENTD_SHM_PREFIX".into(), self.prefix.clone()),
+            ("IOX2_ROOT".into(), format!("{}/", self.root.display())),
+            ("IOX2_PREFIX".into(), self.iox_prefix.clone()),
+        ]
+    }
+}
+
+/// Counts what the adapter reports through its hook.
+#[derive(Default)]
+pub struct Hooks {
+    pub accepted: AtomicU64,
+    pub rejected: parking_lot::Mutex<Vec<(&'static str, u64)>>,
+}
+
+impl ShmHooks for Hooks {
+    fn accepted(&self, n: u64) {
+        self.accepted.fetch_add(n, Ordering::Relaxed);
+    }
+    fn rejected(&self, reason: &'static str, n: u64) {
+        self.rejected.lock().push((reason, n));
+    }
+}
+
+/// Engine + adapter in this process.
+pub struct Daemon {
+    pub engine: Arc<Engine>,
+    pub shm: Option<ShmHandle>,
+    pub hooks: Arc<Hooks>,
+}
+
+impl Daemon {
+    pub fn start(iox: &Iox) -> Self {
+        Self::start_with(iox.shm_config())
+    }
+
+    pub fn start_with(config: ShmConfig) -> Self {
+        let (sink, pending) = orient_shm::prepare(config).expect("prepare");
+        let engine = Arc::new(Engine::new(EngineConfig::default(), vec![sink]));
+        let hooks = Arc::new(Hooks::default());
+        let shm = pending.start(engine.clone(), hooks.clone()).expect("start");
+        Self {
+            engine,
+            shm: Some(shm),
+            hooks,
+        }
+    }
+
+    pub fn create(&self, id: &str, raw: &RawStreamConfig) -> u64 {
+        let (v, _) = self
+            .engine
+            .put(&StreamId::parse(id).unwrap(), raw)
+            .expect("create stream");
+        v.shm_key
+    }
+
+    pub fn stats(&self) -> orient_shm::ShmStats {
+        self.shm.as_ref().unwrap().stats()
+    }
+
+    pub fn stop(&mut self) {
+        if let Some(s) = self.shm.take() {
+            s.shutdown();
+        }
+    }
+}
+
+pub fn node(iox: &Iox, name: &str) -> Node<ipc::Service> {
+    NodeBuilder::new()
+        .name(&NodeName::new(name).unwrap())
+        .config(&iox.iox_config())
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .expect("client node")
+}
+
+/// Retries `f` until it gives `Some` (services appear asynchronously).
+pub fn eventually<T>(what: &str, mut f: impl FnMut() -> Option<T>) -> T {
+    let start = Instant::now();
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(start.elapsed() < TIMEOUT, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// A gyro client: publisher + notifier on `{prefix}/v1/gyro`, subscriber on the results.
+pub struct GyroClient {
+    pub node: Node<ipc::Service>,
+    pub publisher: Publisher<ipc::Service, [GyroSample], GyroBatchHeader>,
+    pub notifier: Notifier<ipc::Service>,
+    pub results: Subscriber<ipc::Service, IngestResult, ()>,
+}
+
+impl GyroClient {
+    pub fn new(iox: &Iox, max_batch: usize) -> Self {
+        let node = node(iox, "test-gyro-client");
+        let names = iox.names();
+        let gyro = ServiceName::new(&names.gyro()).unwrap();
+        // open(), not create: the daemon owns the services and their settings.
+        let publisher = node
+            .service_builder(&gyro)
+            .publish_subscribe::<[GyroSample]>()
+            .user_header::<GyroBatchHeader>()
+            .open()
+            .expect("open gyro service (is the daemon up?)")
+            .publisher_builder()
+            .initial_max_slice_len(max_batch)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .expect("gyro publisher");
+        let notifier = node
+            .service_builder(&gyro)
+            .event()
+            .open()
+            .expect("open gyro event service")
+            .notifier_builder()
+            .create()
+            .expect("gyro notifier");
+        let results = node
+            .service_builder(&ServiceName::new(&names.results()).unwrap())
+            .publish_subscribe::<IngestResult>()
+            .open()
+            .expect("open results service")
+            .subscriber_builder()
+            .create()
+            .expect("results subscriber");
+        Self {
+            node,
+            publisher,
+            notifier,
+            results,
+        }
+    }
+
+    /// Publishes one batch; returns the number of subscribers (daemons) it reached.
+    pub fn send(&self, shm_key: u64, batch_seq: u64, samples: &[Sample]) -> usize {
+        let mut s = self
+            .publisher
+            .loan_slice_uninit(samples.len())
+            .expect("loan a batch");
+        *s.user_header_mut() = GyroBatchHeader { shm_key, batch_seq };
+        let s = s.write_from_fn(|i| GyroSample {
+            t_ns: samples[i].t_ns,
+            gyro: samples[i].gyro,
+        });
+        let n = s.send().expect("send a batch");
+        self.notifier.notify().expect("notify");
+        n
+    }
+
+    /// Waits for the result of batch `batch_seq` (results of others are skipped).
+    pub fn result(&self, batch_seq: u64) -> IngestResult {
+        eventually(&format!("the result of batch {batch_seq}"), || {
+            while let Some(r) = self.results.receive().expect("receive result") {
+                if r.batch_seq == batch_seq {
+                    return Some(*r);
+                }
+            }
+            None
+        })
+    }
+}
+
+/// An attitude subscriber for one stream, with its event listener.
+pub struct AttitudeClient {
+    pub node: Node<ipc::Service>,
+    pub subscriber: Subscriber<ipc::Service, Attitude, ()>,
+    pub listener: Listener<ipc::Service>,
+}
+
+impl AttitudeClient {
+    /// Opens the stream's services, retrying until the daemon created them.
+    pub fn new(iox: &Iox, shm_key: u64) -> Self {
+        let node = node(iox, "test-attitude-client");
+        let name = ServiceName::new(&iox.names().attitude(shm_key)).unwrap();
+        let subscriber = eventually("the attitude service", || {
+            node.service_builder(&name)
+                .publish_subscribe::<Attitude>()
+                .open()
+                .ok()
+        })
+        .subscriber_builder()
+        .create()
+        .expect("attitude subscriber");
+        let listener = eventually("the attitude event service", || {
+            node.service_builder(&name).event().open().ok()
+        })
+        .listener_builder()
+        .create()
+        .expect("attitude listener");
+        Self {
+            node,
+            subscriber,
+            listener,
+        }
+    }
+
+    /// Everything buffered now.
+    pub fn drain(&self) -> Vec<Attitude> {
+        let mut v = Vec::new();
+        while let Some(a) = self.subscriber.receive().expect("receive attitude") {
+            v.push(*a);
+        }
+        v
+    }
+
+    /// Waits (on the event, not polling) until an attitude satisfying `f` arrives.
+    pub fn wait_for(&self, what: &str, mut f: impl FnMut(&Attitude) -> bool) -> Attitude {
+        let start = Instant::now();
+        loop {
+            for a in self.drain() {
+                if f(&a) {
+                    return a;
+                }
+            }
+            assert!(start.elapsed() < TIMEOUT, "timed out waiting for {what}");
+            let _ = self
+                .listener
+                .timed_wait(|_| {}, Duration::from_millis(200))
+                .expect("wait on the attitude event");
+        }
+    }
+}
