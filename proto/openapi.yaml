@@ -1,0 +1,773 @@
+# orientd HTTP API (v1) as OpenAPI 3.1: every route the daemon serves
+# (orientd::http::ROUTES; crates/orientd/tests/openapi.rs checks that this
+# file, that list and the router agree, and that every example here is
+# accepted by the router). The binding text is CONTRACT.md; protobuf bodies are
+# defined in proto/orient.proto.
+openapi: 3.1.0
+info:
+  title: orientd
+  version: "1"
+  summary: Gyro streams in, exact attitudes out.
+  description: |
+    orientd integrates gyro samples (angular rates) into attitudes for many
+    streams at once.
+
+    Conventions (one set, everywhere):
+    - Quaternion: JSON array `[x, y, z, w]`, Hamilton product (ROS tf2,
+      `ii = jj = kk = ijk = -1`). The attitude `q` maps body coordinates to
+      world coordinates: `v_world = q ⊗ (v_body, 0) ⊗ q*`.
+    - Matrix: 3 rows, `R` with `v_world = R · v_body`.
+    - Euler angles: rad, intrinsic Z-Y'-X'' (`R = Rz(yaw) · Ry(pitch) · Rx(roll)`),
+      pitch in [-π/2, π/2].
+    - Units: time `t_ns` unsigned 64-bit nanoseconds (any epoch, strictly
+      increasing per stream); rad/s; rad/s²; m; m/s; kg; N.
+
+    Every 4xx/5xx answer is `application/problem+json` (RFC 9457). A bad
+    request never changes any state (only the stream's rejection counters
+    move). Besides the answers listed per operation, any request may get 404
+    (no such route: `NoRoute`), 405 (a listed path with another method, with
+    an `Allow` header: `MethodNotAllowed`) or 408 (the request took longer
+    than `--request-timeout-ms`: `Timeout`).
+  license:
+    name: Apache-2.0
+    identifier: Apache-2.0
+servers:
+  - url: http://127.0.0.1:8080
+    description: The default listen address.
+security:
+  - bearer: []
+tags:
+  - name: streams
+    description: Create, replace, read and delete streams.
+  - name: samples
+    description: Gyro sample ingest.
+  - name: reading
+    description: Attitudes, forces and the WebSocket push.
+  - name: operations
+    description: Health, readiness and metrics.
+paths:
+  /healthz:
+    get:
+      tags: [operations]
+      operationId: healthz
+      summary: Liveness (always open).
+      security: []
+      responses:
+        "200":
+          description: The process is alive.
+          content:
+            text/plain:
+              schema:
+                type: string
+                const: "ok\n"
+  /readyz:
+    get:
+      tags: [operations]
+      operationId: readyz
+      summary: Readiness (always open); 503 once shutdown has begun.
+      security: []
+      responses:
+        "200":
+          description: Accepting work.
+          content:
+            text/plain:
+              schema:
+                type: string
+                const: "ready\n"
+        "503": { $ref: "#/components/responses/Unavailable" }
+  /metrics:
+    get:
+      tags: [operations]
+      operationId: metrics
+      summary: Prometheus metrics (OpenMetrics text); needs `read` when auth is on.
+      security:
+        - bearer: [read]
+      responses:
+        "200":
+          description: |
+            The metrics, among them `orientd_samples_accepted_total{transport}`,
+            `orientd_samples_rejected_total{transport,reason}`,
+            `orientd_batches_accepted_total`, `orientd_batch_latency_seconds`,
+            `orientd_streams`, `orientd_ws_clients` and
+            `orientd_http_responses_total{status}`.
+          content:
+            application/openmetrics-text:
+              schema:
+                type: string
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+  /v1/streams:
+    get:
+      tags: [streams]
+      operationId: listStreams
+      summary: Every stream's description, ordered by id.
+      security:
+        - bearer: [read]
+      responses:
+        "200":
+          description: The streams.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/StreamList" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+  /v1/streams/{id}:
+    parameters:
+      - $ref: "#/components/parameters/StreamId"
+    put:
+      tags: [streams]
+      operationId: putStream
+      summary: Create the stream, or replace (reset) it.
+      description: |
+        Every member is optional (an empty body takes every default).
+        Replacing resets the attitude, history and counters; the `shm_key`
+        stays the same for the stream's life, across restarts.
+      security:
+        - bearer: [admin]
+      requestBody:
+        required: false
+        content:
+          application/json:
+            schema: { $ref: "#/components/schemas/StreamConfigRequest" }
+            examples:
+              full:
+                summary: Every member, at its default.
+                value:
+                  initial_attitude: [0, 0, 0, 1]
+                  gyro_frame: body
+                  integrator: coning
+                  max_rate: 100.0
+                  max_gap_s: 1.0
+                  history_s: 10.0
+                  body: { mass: 1.0, point: [0, 0, 0], point_velocity: [0, 0, 0] }
+              partial:
+                summary: A world-frame stream with Euler integration.
+                value: { gyro_frame: world, integrator: euler, max_rate: 20 }
+      responses:
+        "200":
+          description: Replaced.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/StreamDescription" }
+        "201":
+          description: Created.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/StreamDescription" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
+        "507": { $ref: "#/components/responses/Full" }
+    get:
+      tags: [streams]
+      operationId: getStream
+      summary: The stream's description.
+      security:
+        - bearer: [read]
+      responses:
+        "200":
+          description: The description.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/StreamDescription" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+    delete:
+      tags: [streams]
+      operationId: deleteStream
+      summary: Delete the stream (its WebSocket watchers are closed).
+      security:
+        - bearer: [admin]
+      responses:
+        "204":
+          description: Deleted.
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+  /v1/streams/{id}/body:
+    parameters:
+      - $ref: "#/components/parameters/StreamId"
+    patch:
+      tags: [streams]
+      operationId: patchBody
+      summary: Change the rigid body (any subset) without resetting the attitude.
+      security:
+        - bearer: [admin]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: "#/components/schemas/BodyPatch" }
+            examples:
+              mass:
+                value: { mass: 2.5 }
+              point:
+                value: { point: [0.1, 0, 0.2], point_velocity: [0, 0.5, 0] }
+      responses:
+        "200":
+          description: The description with the new body.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/StreamDescription" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
+  /v1/streams/{id}/samples:
+    parameters:
+      - $ref: "#/components/parameters/StreamId"
+    post:
+      tags: [samples]
+      operationId: postSamples
+      summary: Ingest one batch of gyro samples (atomic).
+      description: |
+        If any sample is invalid, nothing of the batch is applied and the
+        stream's state is exactly as before. At most 100,000 samples and
+        `--max-body-bytes` (default 8 MiB) per request.
+      security:
+        - bearer: [write]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: "#/components/schemas/SamplesRequest" }
+            examples:
+              two:
+                value:
+                  samples:
+                    - { t_ns: 1000000, gyro: [0.01, -0.02, 0.5] }
+                    - { t_ns: 2000000, gyro: [0.01, -0.02, 0.5] }
+          application/x-protobuf:
+            schema: { $ref: "#/components/schemas/ProtobufSampleBatch" }
+      responses:
+        "200":
+          description: The whole batch was applied.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/IngestResponse" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/OutOfOrder" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "422": { $ref: "#/components/responses/BadSample" }
+  /v1/samples:
+    post:
+      tags: [samples]
+      operationId: postMultiSamples
+      summary: Ingest batches for several streams at once.
+      description: |
+        Each batch is atomic on its own; the answer (200) reports each batch's
+        outcome in order: the single-stream answer, or the problem the
+        single-stream route would have answered. A body that cannot be read
+        as a whole is one problem for the request.
+      security:
+        - bearer: [write]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: "#/components/schemas/MultiSamplesRequest" }
+            examples:
+              two-streams:
+                value:
+                  batches:
+                    - stream: imu-1
+                      samples: [{ t_ns: 1000000, gyro: [0, 0, 0.1] }]
+                    - stream: imu-2
+                      samples: [{ t_ns: 1000000, gyro: [0.1, 0, 0] }]
+          application/x-protobuf:
+            schema: { $ref: "#/components/schemas/ProtobufMultiBatch" }
+      responses:
+        "200":
+          description: One outcome per batch, in the order of the request.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/MultiIngestResponse" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
+  /v1/streams/{id}/attitude:
+    parameters:
+      - $ref: "#/components/parameters/StreamId"
+    get:
+      tags: [reading]
+      operationId: getAttitude
+      summary: The attitude at the newest sample, or at `t_ns` from the kept history.
+      security:
+        - bearer: [read]
+      parameters:
+        - name: t_ns
+          in: query
+          required: false
+          description: |
+            Answer at this time: exact at a sample time, slerp between the two
+            samples around it. Outside the kept range (`history_s` behind the
+            newest sample): 422 with the range.
+          schema: { $ref: "#/components/schemas/TimeNs" }
+      responses:
+        "200":
+          description: The attitude document.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/AttitudeDoc" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "422": { $ref: "#/components/responses/OutsideHistory" }
+  /v1/streams/{id}/forces:
+    parameters:
+      - $ref: "#/components/parameters/StreamId"
+    get:
+      tags: [reading]
+      operationId: getForces
+      summary: Fictitious forces on the body's point at the newest sample.
+      security:
+        - bearer: [read]
+      responses:
+        "200":
+          description: The forces document.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/ForcesDoc" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+  /v1/streams/{id}/ws:
+    parameters:
+      - $ref: "#/components/parameters/StreamId"
+    get:
+      tags: [reading]
+      operationId: watchAttitude
+      summary: WebSocket that pushes the attitude document on every update.
+      description: |
+        After the upgrade the server sends the current attitude document (a
+        text message, the `AttitudeDoc` schema) at once, then the newest one
+        after every update, at most `max_hz` times a second (intermediate
+        documents are coalesced). The server closes the socket (1001) when the
+        stream is deleted or the daemon shuts down; messages from the client
+        are ignored.
+      security:
+        - bearer: [read]
+      parameters:
+        - name: max_hz
+          in: query
+          required: false
+          description: Most messages a second, > 0 and ≤ 1000 (default 50).
+          schema:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 1000
+            default: 50
+      responses:
+        "101":
+          description: Switching protocols; attitude documents follow.
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+      description: |
+        `Authorization: Bearer TOKEN`, with the tokens and scopes of
+        `--auth-file` (scopes `read`: GET routes; `write`: samples; `admin`:
+        PUT/PATCH/DELETE of streams). No or unknown token: 401; a token
+        without the scope: 403. Without `--auth-file` the API is open.
+        `/healthz` and `/readyz` are always open.
+  parameters:
+    StreamId:
+      name: id
+      in: path
+      required: true
+      description: The stream id; anything else than 1–128 of `[A-Za-z0-9._-]` is 400.
+      schema: { $ref: "#/components/schemas/StreamId" }
+  responses:
+    BadRequest:
+      description: Malformed body or parameter, wrong shape, or an invalid stream id.
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    Unauthorized:
+      description: No or unknown bearer token.
+      headers:
+        WWW-Authenticate:
+          schema: { type: string, const: Bearer }
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    Forbidden:
+      description: The token lacks the scope the route needs.
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    NotFound:
+      description: No stream with that id.
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    NoRoute:
+      description: No such route (any path not listed here).
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    Timeout:
+      description: The request took longer than `--request-timeout-ms`.
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    MethodNotAllowed:
+      description: A listed path with a method not listed for it (with an `Allow` header).
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    OutOfOrder:
+      description: A `t_ns` not greater than the previous one (in the batch, or the last accepted).
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/SampleProblem" }
+    TooLarge:
+      description: The body is over the limit (default 8 MiB), or more than 100,000 samples.
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    UnsupportedMediaType:
+      description: A content type other than `application/json` (or, for samples, `application/x-protobuf`).
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    Unprocessable:
+      description: A well-formed but unacceptable value (a non-finite number, a value out of range).
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    BadSample:
+      description: A non-finite number, or a sample with |gyro| above the stream's `max_rate`.
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/SampleProblem" }
+    OutsideHistory:
+      description: "`t_ns` outside the kept history (or the stream has no sample yet)."
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/TimeRangeProblem" }
+    Unavailable:
+      description: Shutting down, or persistence failed.
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+    Full:
+      description: The daemon already holds its maximum number of streams.
+      content:
+        application/problem+json:
+          schema: { $ref: "#/components/schemas/Problem" }
+  schemas:
+    StreamId:
+      type: string
+      pattern: "^[A-Za-z0-9._-]{1,128}$"
+    TimeNs:
+      description: Nanoseconds, unsigned 64-bit, any epoch.
+      type: integer
+      format: uint64
+      minimum: 0
+      maximum: 18446744073709551615
+    Vec3:
+      type: array
+      items: { type: number }
+      minItems: 3
+      maxItems: 3
+    Quaternion:
+      description: "`[x, y, z, w]`, unit norm, body → world (tf2 convention)."
+      type: array
+      items: { type: number }
+      minItems: 4
+      maxItems: 4
+    Matrix3:
+      description: "`R` as 3 rows, `v_world = R · v_body`."
+      type: array
+      items: { $ref: "#/components/schemas/Vec3" }
+      minItems: 3
+      maxItems: 3
+    GyroFrame:
+      description: The frame the rate is expressed in.
+      type: string
+      enum: [body, world]
+    Integrator:
+      description: "`euler` (eq. 5.15), `exp` (eq. 5.16), `coning` (default, higher order)."
+      type: string
+      enum: [euler, exp, coning]
+    BodyPatch:
+      description: Body parameters, any subset (`null` is absent).
+      type: object
+      additionalProperties: false
+      properties:
+        mass: { type: [number, "null"], minimum: 0, description: kg }
+        point:
+          description: m, body coordinates.
+          oneOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
+        point_velocity:
+          description: m/s, body coordinates, relative to the body.
+          oneOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
+    StreamConfigRequest:
+      description: Every member optional (`null` is absent); unknown members are 400.
+      type: object
+      additionalProperties: false
+      properties:
+        initial_attitude:
+          description: Normalised; a zero or non-finite one is 422 (default `[0, 0, 0, 1]`).
+          oneOf: [{ $ref: "#/components/schemas/Quaternion" }, { type: "null" }]
+        gyro_frame:
+          oneOf: [{ $ref: "#/components/schemas/GyroFrame" }, { type: "null" }]
+        integrator:
+          oneOf: [{ $ref: "#/components/schemas/Integrator" }, { type: "null" }]
+        max_rate:
+          description: rad/s, > 0 (default 100); a sample above it is 422.
+          type: [number, "null"]
+          exclusiveMinimum: 0
+        max_gap_s:
+          description: s, > 0 (default 1); a longer interval is not integrated across.
+          type: [number, "null"]
+          exclusiveMinimum: 0
+        history_s:
+          description: s, ≥ 0 (default 10); how far back time queries reach.
+          type: [number, "null"]
+          minimum: 0
+        body:
+          oneOf: [{ $ref: "#/components/schemas/BodyPatch" }, { type: "null" }]
+    Body:
+      type: object
+      required: [mass, point, point_velocity]
+      properties:
+        mass: { type: number, description: kg }
+        point: { $ref: "#/components/schemas/Vec3" }
+        point_velocity: { $ref: "#/components/schemas/Vec3" }
+    StreamConfig:
+      description: The configuration in force, every default filled in.
+      type: object
+      required: [initial_attitude, gyro_frame, integrator, max_rate, max_gap_s, history_s, body]
+      properties:
+        initial_attitude: { $ref: "#/components/schemas/Quaternion" }
+        gyro_frame: { $ref: "#/components/schemas/GyroFrame" }
+        integrator: { $ref: "#/components/schemas/Integrator" }
+        max_rate: { type: number }
+        max_gap_s: { type: number }
+        history_s: { type: number }
+        body: { $ref: "#/components/schemas/Body" }
+    Counters:
+      type: object
+      required: [accepted, rejected, gaps, samples]
+      properties:
+        accepted: { type: integer, minimum: 0, description: Samples accepted since create/replace. }
+        rejected:
+          description: Samples rejected, by reason (every sample of a rejected batch counts).
+          type: object
+          additionalProperties: { type: integer, minimum: 0 }
+          properties:
+            out_of_order: { type: integer }
+            non_finite: { type: integer }
+            rate_limit: { type: integer }
+            too_large: { type: integer }
+            malformed: { type: integer }
+        gaps: { type: integer, minimum: 0, description: Intervals longer than max_gap_s. }
+        samples: { type: integer, minimum: 0, description: As the attitude document's `samples`. }
+    StreamDescription:
+      type: object
+      required: [id, config, shm_key, counters]
+      properties:
+        id: { $ref: "#/components/schemas/StreamId" }
+        config: { $ref: "#/components/schemas/StreamConfig" }
+        shm_key:
+          description: |
+            Identifies the stream on shared memory; the same for the stream's
+            life, across restarts. A full u64 (may exceed 2^53: parse it as an
+            integer).
+          type: integer
+          format: uint64
+          minimum: 0
+          maximum: 18446744073709551615
+        counters: { $ref: "#/components/schemas/Counters" }
+    StreamList:
+      type: object
+      required: [streams]
+      properties:
+        streams:
+          type: array
+          items: { $ref: "#/components/schemas/StreamDescription" }
+    Sample:
+      type: object
+      additionalProperties: false
+      required: [t_ns, gyro]
+      properties:
+        t_ns: { $ref: "#/components/schemas/TimeNs" }
+        gyro:
+          description: rad/s `[wx, wy, wz]` in the stream's gyro frame.
+          allOf: [{ $ref: "#/components/schemas/Vec3" }]
+    SamplesRequest:
+      type: object
+      additionalProperties: false
+      required: [samples]
+      properties:
+        samples:
+          type: array
+          maxItems: 100000
+          items: { $ref: "#/components/schemas/Sample" }
+    StreamSamples:
+      type: object
+      additionalProperties: false
+      required: [stream, samples]
+      properties:
+        stream: { type: string, description: "The stream id (an invalid one fails this batch with 400)." }
+        samples:
+          type: array
+          items: { $ref: "#/components/schemas/Sample" }
+    MultiSamplesRequest:
+      type: object
+      additionalProperties: false
+      required: [batches]
+      properties:
+        batches:
+          type: array
+          items: { $ref: "#/components/schemas/StreamSamples" }
+    ProtobufSampleBatch:
+      description: |
+        The protobuf message `orientd.v1.SampleBatch` of proto/orient.proto:
+        packed columns `t_ns` and `gyro` (3 values per sample, else 400).
+      type: string
+      contentMediaType: application/x-protobuf
+      x-protobuf-message: orientd.v1.SampleBatch
+    ProtobufMultiBatch:
+      description: The protobuf message `orientd.v1.MultiBatch` of proto/orient.proto.
+      type: string
+      contentMediaType: application/x-protobuf
+      x-protobuf-message: orientd.v1.MultiBatch
+    IngestResponse:
+      type: object
+      required: [accepted, t_ns, attitude]
+      properties:
+        accepted: { type: integer, minimum: 0 }
+        t_ns:
+          description: The newest accepted sample's time (`null` if the stream has none yet).
+          oneOf: [{ $ref: "#/components/schemas/TimeNs" }, { type: "null" }]
+        attitude: { $ref: "#/components/schemas/Quaternion" }
+    BatchAccepted:
+      allOf:
+        - $ref: "#/components/schemas/IngestResponse"
+        - type: object
+          required: [stream, status]
+          properties:
+            stream: { type: string }
+            status: { type: integer, const: 200 }
+    BatchFailed:
+      description: The problem the single-stream route would have answered, with the stream.
+      allOf:
+        - $ref: "#/components/schemas/SampleProblem"
+        - type: object
+          required: [stream]
+          properties:
+            stream: { type: string }
+    MultiIngestResponse:
+      type: object
+      required: [results]
+      properties:
+        results:
+          type: array
+          items:
+            oneOf:
+              - $ref: "#/components/schemas/BatchAccepted"
+              - $ref: "#/components/schemas/BatchFailed"
+    Euler:
+      description: rad, intrinsic Z-Y'-X'' (`R = Rz(yaw) · Ry(pitch) · Rx(roll)`).
+      type: object
+      required: [roll, pitch, yaw]
+      properties:
+        roll: { type: number }
+        pitch: { type: number, minimum: -1.5707963267948966, maximum: 1.5707963267948966 }
+        yaw: { type: number }
+    AttitudeDoc:
+      type: object
+      required: [t_ns, quaternion, matrix, euler, angular_velocity, samples]
+      properties:
+        t_ns:
+          description: The newest accepted sample's time (or the queried time); `null` before the first sample.
+          oneOf: [{ $ref: "#/components/schemas/TimeNs" }, { type: "null" }]
+        quaternion: { $ref: "#/components/schemas/Quaternion" }
+        matrix: { $ref: "#/components/schemas/Matrix3" }
+        euler: { $ref: "#/components/schemas/Euler" }
+        angular_velocity:
+          description: rad/s, body coordinates.
+          allOf: [{ $ref: "#/components/schemas/Vec3" }]
+        samples: { type: integer, minimum: 0, description: Samples accepted since create/replace. }
+    ForceSet:
+      description: "N. In body coordinates: centrifugal `−m ω×(ω×r)`, Coriolis `−2m ω×v`, Euler `−m α×r`; total is their sum. In world coordinates: `R ·` each."
+      type: object
+      required: [centrifugal, coriolis, euler, total]
+      properties:
+        centrifugal: { $ref: "#/components/schemas/Vec3" }
+        coriolis: { $ref: "#/components/schemas/Vec3" }
+        euler: { $ref: "#/components/schemas/Vec3" }
+        total: { $ref: "#/components/schemas/Vec3" }
+    ForcesDoc:
+      type: object
+      required: [t_ns, mass, point, point_velocity, angular_velocity, angular_acceleration, body, world]
+      properties:
+        t_ns:
+          oneOf: [{ $ref: "#/components/schemas/TimeNs" }, { type: "null" }]
+        mass: { type: number, description: kg }
+        point: { $ref: "#/components/schemas/Vec3" }
+        point_velocity: { $ref: "#/components/schemas/Vec3" }
+        angular_velocity: { $ref: "#/components/schemas/Vec3" }
+        angular_acceleration:
+          description: rad/s², body coordinates; zero until there are two samples.
+          allOf: [{ $ref: "#/components/schemas/Vec3" }]
+        body: { $ref: "#/components/schemas/ForceSet" }
+        world: { $ref: "#/components/schemas/ForceSet" }
+    Problem:
+      description: An RFC 9457 problem document.
+      type: object
+      required: [type, title, status, detail]
+      properties:
+        type: { type: string, description: "A URI naming the problem type (`about:blank` when none is more precise)." }
+        title: { type: string }
+        status: { type: integer, minimum: 400, maximum: 599 }
+        detail: { type: string, examples: ["samples[1]: t_ns 5 is not after 7"] }
+        instance: { type: string }
+    SampleProblem:
+      description: A problem about one sample of a batch.
+      allOf:
+        - $ref: "#/components/schemas/Problem"
+        - type: object
+          properties:
+            index:
+              description: Index of the offending sample within its batch.
+              type: integer
+              minimum: 0
+    TimeRangeProblem:
+      description: A time query outside the kept history, with the range kept.
+      allOf:
+        - $ref: "#/components/schemas/Problem"
+        - type: object
+          properties:
+            range:
+              type: object
+              required: [oldest_t_ns, newest_t_ns]
+              properties:
+                oldest_t_ns: { $ref: "#/components/schemas/TimeNs" }
+                newest_t_ns: { $ref: "#/components/schemas/TimeNs" }
