@@ -8,8 +8,9 @@ DUR=${1:-10}
 command -v wrk >/dev/null || { echo "wrk not found: apt-get install wrk" >&2; exit 1; }
 cargo build --release -q -p orientd --bin orientd --example baseline_server --example bench_bodies
 T=$(mktemp -d)
+BIN=${CARGO_TARGET_DIR:-target}/release
 trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$T"' EXIT
-target/release/examples/bench_bodies "$T/bodies" 1000 50 >/dev/null
+"$BIN"/examples/bench_bodies "$T/bodies" 1000 50 >/dev/null
 
 start() { # name, command...
   local name=$1; shift
@@ -20,16 +21,18 @@ start() { # name, command...
 
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
 for mode in none snapshot sync; do
-  ADDR=$(start "orientd-$mode" target/release/orientd --listen 127.0.0.1:0 --no-shm --durability "$mode" --data-dir "$T/data-$mode" --log warn)
+  ADDR=$(start "orientd-$mode" "$BIN"/orientd --listen 127.0.0.1:0 --no-shm --durability "$mode" --data-dir "$T/data-$mode" --log warn)
+  for fmt in json pb; do python3 crates/orientd/bench/create_streams.py "$ADDR" "wrk$fmt" 4 1500; done
+  python3 crates/orientd/bench/create_streams.py "$ADDR" single 16 1
   for fmt in json pb; do
     echo -n "orientd durability=$mode format=$fmt batch=1000: "
-    BODIES="$T/bodies" FORMAT=$fmt K=50 N=1000 wrk -t4 -c4 -d"${DUR}s" -s crates/orientd/bench/ingest.lua "http://$ADDR" | grep RESULT
+    PREFIX="wrk$fmt" BODIES="$T/bodies" FORMAT=$fmt K=50 N=1000 wrk -t4 -c4 -d"${DUR}s" -s crates/orientd/bench/ingest.lua "http://$ADDR" | grep RESULT
   done
   echo -n "orientd durability=$mode single-sample c=16: "
   wrk -t16 -c16 -d"${DUR}s" --latency -s crates/orientd/bench/single.lua "http://$ADDR" | grep RESULT
   kill %1 2>/dev/null || true; wait 2>/dev/null || true
 done
-ADDR=$(start baseline target/release/examples/baseline_server 127.0.0.1:0)
+ADDR=$(start baseline "$BIN"/examples/baseline_server 127.0.0.1:0)
 for fmt in json pb; do
   echo -n "baseline format=$fmt batch=1000: "
   BODIES="$T/bodies" FORMAT=$fmt K=50 N=1000 wrk -t4 -c4 -d"${DUR}s" -s crates/orientd/bench/ingest.lua "http://$ADDR" | grep RESULT

@@ -1,6 +1,6 @@
 -- wrk script: single-sample JSON POSTs, one stream per wrk thread (-c = -t),
--- t_ns increasing by 1 ms per request. The first request of each thread
--- creates its stream.
+-- t_ns increasing by 1 ms per request, to single-<thread>-1 (created
+-- beforehand by create_streams.py).
 local counter = 0
 
 function setup(thread)
@@ -9,15 +9,11 @@ function setup(thread)
 end
 
 function init(args)
-  t = -1
-  path = string.format("/v1/streams/single-%d-%d", tid, os.time())
+  t = 0
+  path = string.format("/v1/streams/single-%d-1", tid)
 end
 
 function request()
-  if t < 0 then
-    t = 0
-    return wrk.format("PUT", path, {["Content-Type"] = "application/json"}, '{"history_s": 1.0}')
-  end
   t = t + 1000000
   local body = string.format('{"samples":[{"t_ns":%d,"gyro":[0.1,0.2,0.3]}]}', t)
   return wrk.format("POST", path .. "/samples", {["Content-Type"] = "application/json"}, body)
