@@ -300,3 +300,63 @@ impl AttitudeClient {
         }
     }
 }
+
+/// The attitude message the contract implies for the stream's current state
+/// (computed here from the engine's view with orient-core, independently of
+/// the adapter's own conversion).
+pub fn expected_message(engine: &Engine, id: &str) -> Attitude {
+    use orient_core::rotation::to_matrix;
+    let a = engine.attitude(id).unwrap();
+    let key = engine.view(id).unwrap().shm_key;
+    let m = to_matrix(&a.attitude);
+    let b = a.body;
+    let f = orient_core::fictitious_forces(
+        b.mass_kg,
+        &a.body_rate,
+        &a.body_angular_acceleration,
+        &b.point_m,
+        &b.point_velocity_mps,
+    );
+    let v = |x: orient_core::Vec3| [x[0], x[1], x[2]];
+    Attitude {
+        shm_key: key,
+        t_ns: a.t_ns.unwrap_or(0),
+        samples: a.samples,
+        flags: u32::from(a.t_ns.is_some()),
+        reserved: 0,
+        quaternion: orient_core::quat::to_xyzw(&a.attitude),
+        matrix: std::array::from_fn(|i| m[(i / 3, i % 3)]),
+        angular_velocity: v(a.body_rate),
+        angular_acceleration: v(a.body_angular_acceleration),
+        centrifugal: v(f.centrifugal),
+        coriolis: v(f.coriolis),
+        euler: v(f.euler),
+        total: v(f.total),
+    }
+}
+
+/// `n` samples every `dt_ms` from `t0_ms`, with a rate that ramps (so the
+/// angular acceleration and all forces are non-zero).
+pub fn ramp(t0_ms: u64, n: usize, dt_ms: u64) -> Vec<Sample> {
+    (0..n as u64)
+        .map(|k| {
+            let t = (t0_ms + k * dt_ms) as f64 * 1e-3;
+            Sample {
+                t_ns: (t0_ms + k * dt_ms) * 1_000_000,
+                gyro: [0.2 + 0.5 * t, -0.3 + 0.1 * t, 0.7 - 0.2 * t],
+            }
+        })
+        .collect()
+}
+
+/// A stream config with a body whose forces are all non-zero.
+pub fn body_config() -> RawStreamConfig {
+    RawStreamConfig {
+        body: Some(orient_engine::RawBody {
+            mass: Some(2.5),
+            point: Some([0.3, -0.2, 0.1]),
+            point_velocity: Some([0.0, 0.4, -0.1]),
+        }),
+        ..RawStreamConfig::default()
+    }
+}

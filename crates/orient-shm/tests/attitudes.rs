@@ -1,0 +1,173 @@
+//! Attitudes out over shared memory: every update is published with the
+//! contract's numbers, late joiners get the latest value and a wake, a
+//! subscriber that never reads does not slow ingest, replaced and deleted
+//! streams behave, and an adapter restart is survived by running clients.
+
+mod common;
+
+use common::{
+    AttitudeClient, Daemon, GyroClient, Iox, TIMEOUT, body_config, eventually, expected_message,
+    ramp,
+};
+use orient_engine::RawStreamConfig;
+use orient_wire::shm::{ATTITUDE_HAS_T, STATUS_ACCEPTED};
+use std::time::{Duration, Instant};
+
+#[test]
+fn every_update_is_published_with_the_engines_numbers() {
+    let iox = Iox::new("every-update");
+    let d = Daemon::start(&iox);
+    let key = d.create("imu", &body_config());
+    let client = GyroClient::new(&iox, 64);
+    // First batch creates the stream's attitude service.
+    assert_eq!(client.send(key, 1, &ramp(0, 1, 10)), 1);
+    assert_eq!(client.result(1).status, STATUS_ACCEPTED);
+    let sub = AttitudeClient::new(&iox, key);
+    // The late joiner gets the latest value (history 1) ...
+    let first = sub.wait_for("the history sample", |a| a.samples == 1);
+    assert_eq!(first.flags, ATTITUDE_HAS_T);
+    // ... and then every update, one per batch, in order.
+    let mut seq = 1;
+    for b in 0..10u64 {
+        seq += 1;
+        client.send(key, seq, &ramp(10 + b * 50, 5, 10));
+        assert_eq!(client.result(seq).status, STATUS_ACCEPTED);
+        let want = 1 + 5 * (b + 1);
+        let got = sub.wait_for(&format!("update {b}"), |a| a.samples >= want);
+        assert_eq!(got.samples, want, "an update was skipped or merged");
+        assert_eq!(got, expected_message(&d.engine, "imu"));
+    }
+    // The forces really are exercised.
+    let last = expected_message(&d.engine, "imu");
+    for f in [
+        last.centrifugal,
+        last.coriolis,
+        last.euler,
+        last.angular_acceleration,
+    ] {
+        assert!(f.iter().any(|x| x.abs() > 1e-6), "{f:?}");
+    }
+}
+
+#[test]
+fn late_joiner_gets_latest_value_and_a_wake() {
+    let iox = Iox::new("late-joiner");
+    let d = Daemon::start(&iox);
+    let key = d.create("late", &body_config());
+    let client = GyroClient::new(&iox, 64);
+    for seq in 1..=5 {
+        client.send(key, seq, &ramp(seq * 100, 4, 10));
+        client.result(seq);
+    }
+    let sub = AttitudeClient::new(&iox, key);
+    // Wait on the event alone: the daemon notifies a new subscriber after
+    // handing it the history, so this returns without any further ingest.
+    let start = Instant::now();
+    let got = loop {
+        if let Some(a) = sub.drain().pop() {
+            break a;
+        }
+        assert!(start.elapsed() < TIMEOUT, "no history delivered");
+        sub.listener
+            .timed_wait(|_| {}, Duration::from_secs(5))
+            .expect("wait");
+    };
+    assert_eq!(got, expected_message(&d.engine, "late"));
+    assert_eq!(got.samples, 20);
+}
+
+#[test]
+fn a_subscriber_that_never_reads_does_not_hold_up_ingest() {
+    let iox = Iox::new("stuck-sub");
+    let d = Daemon::start(&iox);
+    let key = d.create("busy", &RawStreamConfig::default());
+    let client = GyroClient::new(&iox, 16);
+    client.send(key, 1, &ramp(0, 1, 1));
+    client.result(1);
+    let stuck = AttitudeClient::new(&iox, key); // never reads until the end
+    let n = 2_000u64;
+    for seq in 2..=n {
+        // The gyro service has overflow off: when the daemon's buffer for us
+        // is full, send reports 0 recipients and we retry (nothing is lost).
+        while client.send(key, seq, &ramp(seq, 1, 1)) == 0 {
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        if seq % 200 == 0 || seq == n {
+            assert_eq!(client.result(seq).status, STATUS_ACCEPTED);
+        }
+    }
+    assert_eq!(d.engine.view("busy").unwrap().counters.accepted, n);
+    // Its buffer overflowed (oldest dropped); it still ends on the latest.
+    let got = stuck.wait_for("the latest", |a| a.samples == n);
+    assert_eq!(got, expected_message(&d.engine, "busy"));
+    assert!(d.stats().attitudes_published >= n);
+}
+
+#[test]
+fn replace_resets_and_delete_removes_the_service() {
+    let iox = Iox::new("replace-delete");
+    let d = Daemon::start(&iox);
+    let key = d.create("r", &RawStreamConfig::default());
+    let client = GyroClient::new(&iox, 16);
+    client.send(key, 1, &ramp(0, 3, 10));
+    client.result(1);
+    let sub = AttitudeClient::new(&iox, key);
+    sub.wait_for("3 samples", |a| a.samples == 3);
+    // Replace: same key, reset state, t_ns invalid.
+    assert_eq!(d.create("r", &RawStreamConfig::default()), key);
+    let reset = sub.wait_for("the reset", |a| a.samples == 0);
+    assert_eq!(reset.flags & ATTITUDE_HAS_T, 0);
+    assert_eq!(reset.quaternion, [0.0, 0.0, 0.0, 1.0]);
+    assert_eq!(d.stats().attitude_services, 1);
+    d.engine.delete("r").unwrap();
+    eventually("the service to be dropped", || {
+        (d.stats().attitude_services == 0).then_some(())
+    });
+    // Batches for the deleted stream are now for an unknown key.
+    client.send(key, 2, &ramp(100, 1, 10));
+    assert_eq!(
+        client.result(2).status,
+        orient_wire::shm::STATUS_UNKNOWN_STREAM
+    );
+}
+
+#[test]
+fn clients_survive_an_adapter_restart() {
+    let iox = Iox::new("restart");
+    let mut d = Daemon::start(&iox);
+    let key = d.create("keep", &RawStreamConfig::default());
+    let client = GyroClient::new(&iox, 16);
+    client.send(key, 1, &ramp(0, 2, 10));
+    client.result(1);
+    let sub = AttitudeClient::new(&iox, key);
+    sub.wait_for("2 samples", |a| a.samples == 2);
+
+    // Restart: a new engine (as if restored from disk) and a new adapter on
+    // the same prefix; the clients keep their ports. (The old sink, and with
+    // it the daemon's wake notifier, goes with the old engine.)
+    d.stop();
+    drop(d);
+    let d2 = Daemon::start(&iox);
+    assert_eq!(d2.create("keep", &RawStreamConfig::default()), key);
+    // The same publisher reaches the new daemon (retry while it connects).
+    eventually("the new daemon to take a batch", || {
+        (client.send(key, 2, &ramp(100, 3, 10)) == 1).then_some(())
+    });
+    assert_eq!(client.result(2).status, STATUS_ACCEPTED);
+    // And the same subscriber hears the new daemon.
+    let a = sub.wait_for("the new daemon's attitude", |a| a.samples == 3);
+    assert_eq!(a, expected_message(&d2.engine, "keep"));
+}
+
+#[test]
+fn a_second_daemon_on_the_same_prefix_is_refused() {
+    let iox = Iox::new("twice");
+    let _d = Daemon::start(&iox);
+    let err = orient_shm::prepare(iox.shm_config())
+        .err()
+        .expect("a second adapter must not start");
+    assert!(
+        err.to_string().contains("another daemon"),
+        "unhelpful error: {err}"
+    );
+}
