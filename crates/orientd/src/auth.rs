@@ -69,6 +69,24 @@ pub enum AuthDecision {
     Forbidden(String),
 }
 
+/// The token of a `Bearer` credential (RFC 6750 §2.1: `"Bearer" 1*SP
+/// b64token`; the scheme is case-insensitive, RFC 9110 §11.1), or `None`.
+fn bearer_token(header: &[u8]) -> Option<&[u8]> {
+    const SCHEME: &[u8] = b"bearer";
+    if header.len() <= SCHEME.len() || !header[..SCHEME.len()].eq_ignore_ascii_case(SCHEME) {
+        return None;
+    }
+    let rest = &header[SCHEME.len()..];
+    if !rest.starts_with(b" ") {
+        return None;
+    }
+    let token = rest.trim_ascii();
+    if token.is_empty() || token.iter().any(u8::is_ascii_whitespace) {
+        return None;
+    }
+    Some(token)
+}
+
 fn sha256(bytes: &[u8]) -> [u8; 32] {
     Sha256::digest(bytes).into()
 }
@@ -126,7 +144,7 @@ impl AuthTable {
     /// Checks an `Authorization` header value for `scope`.
     #[must_use]
     pub fn check(&self, authorization: Option<&[u8]>, scope: Scope) -> AuthDecision {
-        let Some(token) = authorization.and_then(|h| h.strip_prefix(b"Bearer ")) else {
+        let Some(token) = authorization.and_then(bearer_token) else {
             return AuthDecision::Unauthenticated;
         };
         let d = sha256(token);
@@ -177,6 +195,40 @@ mod tests {
             AuthDecision::Unauthenticated
         );
         assert_eq!(t.check(None, Scope::Read), AuthDecision::Unauthenticated);
+    }
+
+    #[test]
+    fn bearer_scheme_is_case_insensitive_with_one_or_more_spaces() {
+        let t = AuthTable::parse(
+            "[[token]]\nname='r'\ntoken='reader-secret-0123456789'\nscopes=['read']\n",
+        )
+        .unwrap();
+        let allow = AuthDecision::Allow("r".into());
+        for ok in [
+            "Bearer reader-secret-0123456789",
+            "bearer reader-secret-0123456789",
+            "BEARER reader-secret-0123456789",
+            "Bearer   reader-secret-0123456789",
+            "Bearer reader-secret-0123456789 ",
+        ] {
+            assert_eq!(t.check(Some(ok.as_bytes()), Scope::Read), allow, "{ok:?}");
+        }
+        for bad in [
+            "Bearerreader-secret-0123456789",
+            "Bearer",
+            "Bearer ",
+            "Bearer reader-secret-0123456789 x",
+            "Bearer reader-secret-012345678",
+            "Bearer READER-SECRET-0123456789",
+            "Basic reader-secret-0123456789",
+            "reader-secret-0123456789",
+        ] {
+            assert_eq!(
+                t.check(Some(bad.as_bytes()), Scope::Read),
+                AuthDecision::Unauthenticated,
+                "{bad:?}"
+            );
+        }
     }
 
     #[test]

@@ -1865,10 +1865,20 @@ async fn auth_scopes_per_route() {
     assert_eq!(desc["counters"]["accepted"], 3, "{desc}");
     assert_eq!(desc["config"]["body"]["mass"], 2.0);
     d.get("/v1/streams/t").await.problem(404);
+    // The scheme is case-insensitive and may be followed by several spaces
+    // (RFC 9110 §11.1, RFC 6750 §2.1).
+    for ok in [format!("bearer {READER}"), format!("BEARER  {READER}")] {
+        let req = axum::http::Request::builder()
+            .uri("/v1/streams")
+            .header("authorization", ok.clone())
+            .body(Body::empty())
+            .unwrap();
+        assert_eq!(d.send(req).await.status, 200, "{ok}");
+    }
     // A token is matched whole, and case matters in the secret.
     for bad in [
         format!("Bearer {READER}x"),
-        format!("Bearer  {READER}"),
+        format!("Bearer {READER} x"),
         format!("bearer{READER}"),
         READER.to_string(),
         format!("Basic {READER}"),
