@@ -218,8 +218,9 @@ struct StreamPorts {
     factory: PubSubFactory<S, Attitude, ()>,
     publisher: Publisher<S, Attitude, ()>,
     notifier: Notifier<S>,
-    /// Subscribers seen at the last tick (a new one gets the history and a wake).
-    subscribers_seen: usize,
+    /// Fingerprint of the subscriber set at the last tick (a change means a
+    /// newcomer to hand the history to and wake, or a leaver).
+    subscribers_seen: u128,
 }
 
 /// The thread's listeners, kept apart from [`Worker`] because the WaitSet
@@ -550,13 +551,13 @@ impl Worker {
         // a new subscriber only when it updates its connections, so do that
         // when the subscriber count moved, and wake the newcomer.
         for ports in self.streams.values_mut() {
-            let n = ports.factory.dynamic_config().number_of_subscribers();
-            if n != ports.subscribers_seen {
+            let now = subscriber_fingerprint(&ports.factory);
+            if now != ports.subscribers_seen {
                 let _ = ports.publisher.update_connections();
-                if n > ports.subscribers_seen {
-                    let _ = ports.notifier.notify();
-                }
-                ports.subscribers_seen = n;
+                // A wake for everyone; the newcomer finds the history, the
+                // others find nothing new.
+                let _ = ports.notifier.notify();
+                ports.subscribers_seen = now;
             }
         }
         let _ = self.results.update_connections();
@@ -606,13 +607,26 @@ fn open_stream(
         .notifier_builder()
         .create()
         .map_err(|e| ShmError::iox(format!("notify on {name_s}"), e))?;
-    let subscribers_seen = factory.dynamic_config().number_of_subscribers();
+    let subscribers_seen = subscriber_fingerprint(&factory);
     Ok(StreamPorts {
         factory,
         publisher,
         notifier,
         subscribers_seen,
     })
+}
+
+/// Identifies the current set of subscribers (sum of their unique ids and
+/// their count): changes whenever one joins or leaves, even both between ticks.
+fn subscriber_fingerprint(f: &PubSubFactory<S, Attitude, ()>) -> u128 {
+    let mut sum = 0u128;
+    let mut n = 0u128;
+    f.dynamic_config().list_subscribers(|d| {
+        sum = sum.wrapping_add(d.subscriber_id.value());
+        n += 1;
+        CallbackProgression::Continue
+    });
+    sum.wrapping_add(n << 100)
 }
 
 /// The status code and offending index of a rejection.
