@@ -1,7 +1,7 @@
 //! Wiring: the shared state of one daemon instance, building it from a
 //! [`Config`], and serving it on a listener until shutdown.
 
-use crate::config::Config;
+use crate::config::{Config, Shm};
 use crate::metrics::Metrics;
 use crate::persist::Persistence;
 use crate::ws::Hub;
@@ -28,6 +28,24 @@ pub struct AppState {
     ready: AtomicBool,
     /// Flips to true at shutdown; long-lived tasks (WebSockets) watch it.
     shutdown: watch::Sender<bool>,
+    /// The shared-memory adapter's thread (`None` with `--no-shm`, or once stopped).
+    shm: parking_lot::Mutex<Option<orient_shm::ShmHandle>>,
+}
+
+/// Mirrors shared-memory traffic into the daemon's metrics.
+struct ShmMetrics(Arc<Metrics>);
+
+impl orient_shm::ShmHooks for ShmMetrics {
+    fn accepted(&self, samples: u64) {
+        let l = crate::metrics::TransportLabels {
+            transport: "shm".into(),
+        };
+        self.0.accepted.get_or_create(&l).inc_by(samples);
+        self.0.batches.get_or_create(&l).inc();
+    }
+    fn rejected(&self, reason: &'static str, samples: u64) {
+        self.0.rejected("shm", reason, samples);
+    }
 }
 
 impl AppState {
@@ -59,7 +77,23 @@ impl App {
     pub fn build(config: Config) -> anyhow::Result<Self> {
         let metrics = Arc::new(Metrics::new());
         let hub = Arc::new(Hub::default());
-        let sinks: Vec<Arc<dyn Sink>> = vec![hub.clone()];
+        let mut sinks: Vec<Arc<dyn Sink>> = vec![hub.clone()];
+        let pending_shm = match config.shm {
+            Shm::Disabled => None,
+            Shm::Enabled => {
+                let (sink, pending) = orient_shm::prepare(orient_shm::ShmConfig {
+                    prefix: config.shm_prefix.clone(),
+                    ..orient_shm::ShmConfig::default()
+                })
+                .map_err(|e| {
+                    anyhow::anyhow!(
+                        "opening the shared-memory services (use --no-shm to run without): {e}"
+                    )
+                })?;
+                sinks.push(sink);
+                Some(pending)
+            }
+        };
         let engine = Arc::new(Engine::new(
             EngineConfig {
                 max_streams: config.max_streams,
@@ -68,6 +102,16 @@ impl App {
             sinks,
         ));
         let persist = Persistence::open(&config, engine.clone(), metrics.clone())?;
+        let shm = match pending_shm {
+            None => None,
+            Some(p) => {
+                let h = p
+                    .start(engine.clone(), Arc::new(ShmMetrics(metrics.clone())))
+                    .map_err(|e| anyhow::anyhow!("starting the shared-memory thread: {e}"))?;
+                tracing::info!(prefix = %config.shm_prefix, "shared-memory services open");
+                Some(h)
+            }
+        };
         metrics.streams.set(engine.len() as i64);
         let (shutdown, _) = watch::channel(false);
         Ok(Self {
@@ -79,6 +123,7 @@ impl App {
                 persist,
                 ready: AtomicBool::new(true),
                 shutdown,
+                shm: parking_lot::Mutex::new(shm),
             }),
         })
     }
@@ -154,6 +199,9 @@ impl App {
             .is_err()
         {
             tracing::warn!("some connections did not finish in time; closing them");
+        }
+        if let Some(shm) = state.shm.lock().take() {
+            shm.shutdown();
         }
         state.persist.shutdown()?;
         tracing::info!("state flushed; bye");
