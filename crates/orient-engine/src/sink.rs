@@ -25,6 +25,21 @@ pub struct Update<'a> {
     pub body: Body,
 }
 
+impl Update<'_> {
+    /// The update as the view a reader of the stream would get.
+    #[must_use]
+    pub fn view(&self) -> crate::stream::AttitudeView {
+        crate::stream::AttitudeView {
+            t_ns: self.t_ns,
+            attitude: self.attitude,
+            body_rate: self.body_rate,
+            body_angular_acceleration: self.body_angular_acceleration,
+            samples: self.samples,
+            body: self.body,
+        }
+    }
+}
+
 /// Receives updates from the engine. Called synchronously on the ingesting
 /// thread after the stream's lock is released, once per accepted batch, so an
 /// implementation must be quick and must not block: hand the update to a

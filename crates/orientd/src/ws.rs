@@ -60,15 +60,7 @@ impl Sink for Hub {
     fn on_update(&self, u: &Update<'_>) {
         let map = self.channels.read();
         if let Some(tx) = map.get(u.id) {
-            let view = AttitudeView {
-                t_ns: u.t_ns,
-                attitude: u.attitude,
-                body_rate: u.body_rate,
-                body_angular_acceleration: u.body_angular_acceleration,
-                samples: u.samples,
-                body: u.body,
-            };
-            tx.send_replace(Event::Attitude(Box::new(attitude_doc(&view))));
+            tx.send_replace(Event::Attitude(Box::new(attitude_doc(&u.view()))));
         }
     }
 
