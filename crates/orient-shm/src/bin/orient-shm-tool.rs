@@ -186,21 +186,18 @@ fn subscribe(a: &Args) -> Res<()> {
     let count: u64 = a.get("count", Some(u64::MAX))?;
     let node = node("orient-shm-tool-sub")?;
     let name = ServiceName::new(&names().attitude(key))?;
-    let sub = loop {
-        match node
-            .service_builder(&name)
-            .publish_subscribe::<Attitude>()
-            .open()
-        {
-            Ok(s) => break s.subscriber_builder().create()?,
+    // Listener first, so the wake that follows the history handover finds it.
+    let listener = loop {
+        match node.service_builder(&name).event().open() {
+            Ok(s) => break s.listener_builder().create()?,
             Err(_) => std::thread::sleep(Duration::from_millis(20)),
         }
     };
-    let listener = node
+    let sub = node
         .service_builder(&name)
-        .event()
+        .publish_subscribe::<Attitude>()
         .open()?
-        .listener_builder()
+        .subscriber_builder()
         .create()?;
     let mut out = std::io::stdout().lock();
     let mut seen = 0;

@@ -252,6 +252,13 @@ impl AttitudeClient {
     pub fn new(iox: &Iox, shm_key: u64) -> Self {
         let node = node(iox, "test-attitude-client");
         let name = ServiceName::new(&iox.names().attitude(shm_key)).unwrap();
+        // Listener first, so the wake that follows the history handover finds it.
+        let listener = eventually("the attitude event service", || {
+            node.service_builder(&name).event().open().ok()
+        })
+        .listener_builder()
+        .create()
+        .expect("attitude listener");
         let subscriber = eventually("the attitude service", || {
             node.service_builder(&name)
                 .publish_subscribe::<Attitude>()
@@ -261,12 +268,6 @@ impl AttitudeClient {
         .subscriber_builder()
         .create()
         .expect("attitude subscriber");
-        let listener = eventually("the attitude event service", || {
-            node.service_builder(&name).event().open().ok()
-        })
-        .listener_builder()
-        .create()
-        .expect("attitude listener");
         Self {
             node,
             subscriber,
