@@ -9,7 +9,7 @@ use crate::stream::{AttitudeView, IngestOk, Sample, Stream, StreamSnapshot, Stre
 use parking_lot::{Mutex, RwLock};
 use std::collections::HashMap;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// Engine-wide limits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,6 +64,9 @@ pub struct Engine {
     sinks: Vec<Arc<dyn Sink>>,
     /// Serialises create/delete so the stream count and key index stay exact.
     admin: Mutex<usize>,
+    /// The next [`StreamSnapshot::epoch`]: taken on every create and replace,
+    /// raised above every restored stream's epoch.
+    next_epoch: AtomicU64,
 }
 
 impl std::fmt::Debug for Engine {
@@ -93,7 +96,14 @@ impl Engine {
             deleted: Mutex::new(Vec::new()),
             sinks,
             admin: Mutex::new(0),
+            next_epoch: AtomicU64::new(1),
         }
+    }
+
+    /// A fresh epoch, never handed out before by this engine nor held by a
+    /// stream restored into it.
+    fn new_epoch(&self) -> u64 {
+        self.next_epoch.fetch_add(1, Ordering::Relaxed)
     }
 
     /// The engine's limits.
@@ -138,7 +148,7 @@ impl Engine {
         if let Ok(cell) = self.cell(id.as_str()) {
             let mut s = cell.stream.lock();
             let key = s.shm_key;
-            *s = Stream::new(id.arc().clone(), key, config);
+            *s = Stream::new(id.arc().clone(), key, self.new_epoch(), config);
             cell.dirty.store(true, Ordering::Release);
             let view = s.view();
             let att = s.attitude();
@@ -159,7 +169,7 @@ impl Engine {
                 .find(|k| !keys.contains_key(k))
                 .unwrap_or_default()
         };
-        let stream = Stream::new(id.arc().clone(), key, config);
+        let stream = Stream::new(id.arc().clone(), key, self.new_epoch(), config);
         let view = stream.view();
         self.insert(stream, &mut count);
         Ok((view, Persisted::Created))
@@ -179,9 +189,12 @@ impl Engine {
     }
 
     /// Restores a stream from a snapshot (replacing one of the same id). Used at
-    /// start-up by persistence; the restored stream is not marked dirty.
+    /// start-up by persistence; the restored stream is not marked dirty. It keeps
+    /// its epoch, and every epoch handed out later is larger.
     pub fn restore(&self, snap: StreamSnapshot) {
         let mut count = self.admin.lock();
+        self.next_epoch
+            .fetch_max(snap.epoch.saturating_add(1), Ordering::Relaxed);
         let stream = Stream::restore(snap);
         if let Ok(old) = self.cell(&stream.id) {
             self.by_key.write().remove(&old.stream.lock().shm_key);

@@ -95,6 +95,11 @@ pub struct StreamSnapshot {
     pub id: String,
     /// The shared-memory key.
     pub shm_key: u64,
+    /// Which incarnation of the id this is: a fresh value from the engine's
+    /// counter on every create and every replace (PUT), kept by ingest, patch
+    /// and restore. Persistence compares it to tell "the same stream, more
+    /// samples" from "a new stream under the same id, whose times restart".
+    pub epoch: u64,
     /// Configuration (with the current body).
     pub config: StreamConfig,
     /// The propagator's dynamic state.
@@ -109,6 +114,8 @@ pub struct StreamSnapshot {
 pub(crate) struct Stream {
     pub id: Arc<str>,
     pub shm_key: u64,
+    /// See [`StreamSnapshot::epoch`].
+    pub epoch: u64,
     pub config: StreamConfig,
     pub prop: Propagator,
     pub counters: Counters,
@@ -124,10 +131,11 @@ fn prop_config(c: &StreamConfig) -> PropagatorConfig {
 }
 
 impl Stream {
-    pub fn new(id: Arc<str>, shm_key: u64, config: StreamConfig) -> Self {
+    pub fn new(id: Arc<str>, shm_key: u64, epoch: u64, config: StreamConfig) -> Self {
         Self {
             id,
             shm_key,
+            epoch,
             config,
             prop: Propagator::new(config.initial_attitude, prop_config(&config)),
             counters: Counters::default(),
@@ -139,6 +147,7 @@ impl Stream {
         Self {
             id: Arc::from(s.id.as_str()),
             shm_key: s.shm_key,
+            epoch: s.epoch,
             config: s.config,
             prop: Propagator::restore(prop_config(&s.config), s.propagator),
             counters: s.counters,
@@ -150,6 +159,7 @@ impl Stream {
         StreamSnapshot {
             id: self.id.to_string(),
             shm_key: self.shm_key,
+            epoch: self.epoch,
             config: self.config,
             propagator: *self.prop.state(),
             counters: self.counters,

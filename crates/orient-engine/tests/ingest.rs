@@ -364,6 +364,49 @@ fn dirty_tracking() {
     assert!(e.take_deleted().is_empty());
 }
 
+#[test]
+fn epoch_changes_on_create_and_replace_only_and_survives_restore() {
+    let e = engine();
+    let epoch = |e: &Engine, s: &str| e.snapshot(s).unwrap().epoch;
+    e.put(&id("a"), &RawStreamConfig::default()).unwrap();
+    e.put(&id("b"), &RawStreamConfig::default()).unwrap();
+    let (a0, b0) = (epoch(&e, "a"), epoch(&e, "b"));
+    assert_ne!(a0, b0);
+    // Ingest (accepted or rejected) and patch keep the epoch.
+    e.ingest("a", &ramp(5, 0, 1_000_000)).unwrap();
+    assert!(e.ingest("a", &ramp(1, 0, 1)).is_err());
+    e.patch_body(
+        "a",
+        &RawBody {
+            mass: Some(3.0),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(epoch(&e, "a"), a0);
+    // A replace takes a new one, as does a delete and re-create.
+    e.put(&id("a"), &RawStreamConfig::default()).unwrap();
+    let a1 = epoch(&e, "a");
+    assert!(a1 != a0 && a1 != b0, "{a0} {b0} {a1}");
+    e.delete("b").unwrap();
+    e.put(&id("b"), &RawStreamConfig::default()).unwrap();
+    let b1 = epoch(&e, "b");
+    assert!(![a0, b0, a1].contains(&b1), "{b1}");
+
+    // A restore keeps the snapshot's epoch, and a fresh engine that restored
+    // it never hands out an epoch it already holds (so a replace after a
+    // restart still changes the epoch).
+    let mut snap = e.snapshot("a").unwrap();
+    snap.epoch = 1000;
+    let f = engine();
+    f.restore(snap);
+    assert_eq!(epoch(&f, "a"), 1000);
+    f.put(&id("c"), &RawStreamConfig::default()).unwrap();
+    assert!(epoch(&f, "c") > 1000);
+    f.put(&id("a"), &RawStreamConfig::default()).unwrap();
+    assert!(epoch(&f, "a") > epoch(&f, "c"));
+}
+
 #[derive(Default)]
 struct Recorder(Mutex<Vec<(String, Option<u64>, u64)>>);
 impl Sink for Recorder {

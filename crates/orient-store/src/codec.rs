@@ -5,13 +5,14 @@
 //! `[u16 version][body …][u32 crc32]`, where the CRC (IEEE, as `crc32fast`
 //! computes it) covers every byte before it, version included.
 //!
-//! Body of version 1 (all integers and `f64`s little-endian; `f64` is its IEEE
+//! Body of version 2 (all integers and `f64`s little-endian; `f64` is its IEEE
 //! bit pattern, so values round-trip bit for bit):
 //!
 //! | field | encoding |
 //! | --- | --- |
 //! | id | `u16` length, then that many ASCII bytes (must equal the key) |
 //! | shm_key | `u64` |
+//! | epoch | `u64` (see [`StreamSnapshot::epoch`]) |
 //! | config.initial_attitude | 4 × `f64`, `[x, y, z, w]` |
 //! | config.gyro_frame | `u8`: 0 body, 1 world |
 //! | config.integrator | `u8`: 0 euler, 1 exp, 2 coning |
@@ -39,7 +40,7 @@ use orient_engine::{
 };
 
 /// The record version this build writes (and the only one it reads).
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
 
 /// Bytes of one history entry in the encoding.
 pub const HISTORY_ENTRY_BYTES: usize = 8 + 4 * 8 + 3 * 8;
@@ -49,6 +50,7 @@ pub const HISTORY_ENTRY_BYTES: usize = 8 + 4 * 8 + 3 * 8;
 const FIXED_BYTES: usize = 2 // version
     + 2 // id length
     + 8 // shm_key
+    + 8 // epoch
     + 4 * 8 + 1 + 1 + 3 * 8 + 7 * 8 // config
     + 4 * 8 + 1 + 3 * (8 + 3 * 8) // propagator
     + 8 + 8 + 1 + RejectReason::ALL.len() * 8 // counters
@@ -134,6 +136,7 @@ pub fn encode_into(snap: &StreamSnapshot, out: &mut Vec<u8>) {
     w.u16(id.len() as u16);
     w.0.extend_from_slice(id);
     w.u64(snap.shm_key);
+    w.u64(snap.epoch);
 
     let c = &snap.config;
     w.quat(&c.initial_attitude);
@@ -283,14 +286,14 @@ pub fn decode(key: &str, bytes: &[u8]) -> Result<StreamSnapshot, DecodeError> {
             supported: FORMAT_VERSION,
         });
     }
-    let snap = decode_v1(key, &mut r)?;
+    let snap = decode_body(key, &mut r)?;
     if !r.buf.is_empty() {
         return Err(DecodeError::TrailingBytes { count: r.buf.len() });
     }
     Ok(snap)
 }
 
-fn decode_v1(key: &str, r: &mut Reader<'_>) -> Result<StreamSnapshot, DecodeError> {
+fn decode_body(key: &str, r: &mut Reader<'_>) -> Result<StreamSnapshot, DecodeError> {
     let id_len = usize::from(r.u16("id length")?);
     let id =
         std::str::from_utf8(r.bytes(id_len, "id")?).map_err(|e| invalid("id", e.to_string()))?;
@@ -302,6 +305,7 @@ fn decode_v1(key: &str, r: &mut Reader<'_>) -> Result<StreamSnapshot, DecodeErro
         ));
     }
     let shm_key = r.u64("shm_key")?;
+    let epoch = r.u64("epoch")?;
 
     let initial_attitude = r.xyzw("config.initial_attitude")?;
     let gyro_frame = match r.u8("config.gyro_frame")? {
@@ -416,6 +420,7 @@ fn decode_v1(key: &str, r: &mut Reader<'_>) -> Result<StreamSnapshot, DecodeErro
     Ok(StreamSnapshot {
         id: id.to_string(),
         shm_key,
+        epoch,
         config,
         propagator,
         counters,
@@ -431,6 +436,7 @@ mod tests {
         StreamSnapshot {
             id: "imu-0".into(),
             shm_key: 0xdead_beef_0123_4567,
+            epoch: 7,
             config: StreamConfig::default(),
             propagator: PropagatorState {
                 q: from_xyzw([0.0, 0.0, 0.6, 0.8]),
@@ -509,12 +515,12 @@ mod tests {
         let body = b[..b.len() - 4].to_vec();
 
         let mut v = body.clone();
-        v[0..2].copy_from_slice(&2u16.to_le_bytes());
+        v[0..2].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
         assert_eq!(
             decode("imu-0", &seal(v)),
             Err(DecodeError::UnknownVersion {
-                found: 2,
-                supported: 1
+                found: FORMAT_VERSION + 1,
+                supported: FORMAT_VERSION
             })
         );
 
@@ -530,9 +536,9 @@ mod tests {
             Err(DecodeError::TrailingBytes { count: 1 })
         );
 
-        // max_rate := NaN. Offset: version 2, id 2 + 5, shm_key 8, attitude 32,
-        // frame 1, integrator 1.
-        let off = 2 + 2 + 5 + 8 + 32 + 2;
+        // max_rate := NaN. Offset: version 2, id 2 + 5, shm_key 8, epoch 8,
+        // attitude 32, frame 1, integrator 1.
+        let off = 2 + 2 + 5 + 8 + 8 + 32 + 2;
         let mut v = body.clone();
         v[off..off + 8].copy_from_slice(&f64::NAN.to_bits().to_le_bytes());
         assert!(matches!(
