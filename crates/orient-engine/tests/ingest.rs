@@ -473,7 +473,7 @@ fn readers_never_see_half_a_batch() {
             let got = 2.0 * a.attitude.coords.z.atan2(a.attitude.coords.w);
             let diff = (got - expect).rem_euclid(2.0 * std::f64::consts::PI);
             assert!(
-                diff < 1e-9 || diff > 2.0 * std::f64::consts::PI - 1e-9,
+                !(1e-9..=2.0 * std::f64::consts::PI - 1e-9).contains(&diff),
                 "{got} vs {expect}"
             );
         }

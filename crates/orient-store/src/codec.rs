@@ -1,6 +1,8 @@
-//! The value encoding of one [`StreamSnapshot`]: explicit, versioned,
-//! little-endian, with a CRC-32 trailer; and its validating decoder.
+//! The value encodings: a stream's state record (everything of a
+//! [`StreamSnapshot`] but the history entries) and one history row; both
+//! explicit, little-endian and checksummed, with validating decoders.
 //!
+//! # State record (table `streams`, key = the stream id)
 //! Framing (fixed for every version, so a reader can always check it):
 //! `[u16 version][body …][u32 crc32]`, where the CRC (IEEE, as `crc32fast`
 //! computes it) covers every byte before it, version included.
@@ -23,14 +25,27 @@
 //! | propagator.knots | always 3 × (`u64` t_ns, 3 × `f64` rate): unused knots too, so that a restored state compares equal |
 //! | counters.accepted, counters.gaps | 2 × `u64` |
 //! | counters.rejected | `u8` count n (≤ the engine's reasons), then n × `u64` in `RejectReason::ALL` order; reasons added later read as 0 |
-//! | history | `u64` count, then count × (`u64` t_ns, 4 × `f64` q, 3 × `f64` body_rate): 64 bytes an entry, oldest first |
+//! | kept history | `u64` count, `u64` oldest t_ns, `u64` newest t_ns (0, 0 when the count is 0): the range of the stream's rows in `history` |
 //!
-//! The decoder never panics and never allocates more than the record's own
-//! length justifies: every length is checked against the bytes that remain.
-//! Beyond the framing it checks what the engine relies on: the id is a valid
-//! stream id equal to the key, the configuration passes
-//! [`StreamConfig::validate`], every float is finite, `len ≤ 3`, and knot and
-//! history times strictly increase.
+//! Version 1 (the whole history inline, no epoch) is no longer read.
+//!
+//! # History row (table `history`, key = `(stream id, t_ns)`)
+//! `[4 × f64 q (x, y, z, w)][3 × f64 body_rate][u32 crc32]`:
+//! [`HISTORY_ROW_BYTES`] = 60 bytes. The sample time is the key's; the CRC
+//! covers the key's id bytes, its `t_ns` (`u64` LE) and the 56 value bytes,
+//! so a row copied under another key fails too. The row layout is fixed by
+//! the database layout version ([`crate::LAYOUT_VERSION`]), so rows carry no
+//! version of their own.
+//!
+//! # Checks
+//! The decoders never panic and never allocate more than the bytes read
+//! justify: every length is checked against the bytes that remain. Beyond the
+//! framing they check what the engine relies on: the id is a valid stream id
+//! equal to the key, the configuration passes [`StreamConfig::validate`],
+//! every float is finite, `len ≤ 3`, knot times strictly increase, the kept
+//! range is coherent, and ([`Record::with_history`]) the rows found are
+//! exactly the kept range: as many as the count, from the oldest to the
+//! newest time, strictly increasing.
 
 use orient_core::integrate::{Knot, PropagatorState};
 use orient_core::quat::{Quat, Vec3, from_xyzw, to_xyzw};
@@ -42,11 +57,14 @@ use orient_engine::{
 /// The record version this build writes (and the only one it reads).
 pub const FORMAT_VERSION: u16 = 2;
 
-/// Bytes of one history entry in the encoding.
-pub const HISTORY_ENTRY_BYTES: usize = 8 + 4 * 8 + 3 * 8;
+/// Bytes of one history row's value (the time is in the key).
+pub const HISTORY_ROW_BYTES: usize = 4 * 8 + 3 * 8 + 4;
 
-/// Bytes of everything but the id and the history (version, fixed body, CRC),
-/// for a record with all of the engine's rejection reasons.
+/// One history row's value, as written.
+pub type HistoryRow = [u8; HISTORY_ROW_BYTES];
+
+/// Bytes of a state record but its id (version, fixed body, CRC), for a
+/// record with all of the engine's rejection reasons.
 const FIXED_BYTES: usize = 2 // version
     + 2 // id length
     + 8 // shm_key
@@ -54,7 +72,7 @@ const FIXED_BYTES: usize = 2 // version
     + 4 * 8 + 1 + 1 + 3 * 8 + 7 * 8 // config
     + 4 * 8 + 1 + 3 * (8 + 3 * 8) // propagator
     + 8 + 8 + 1 + RejectReason::ALL.len() * 8 // counters
-    + 8 // history count
+    + 3 * 8 // kept history: count, oldest, newest
     + 4; // crc
 
 /// Why a stored record could not be decoded.
@@ -107,13 +125,67 @@ fn invalid(field: &'static str, reason: impl Into<String>) -> DecodeError {
     }
 }
 
-/// The encoded size of `snap`, in bytes.
-#[must_use]
-pub fn encoded_len(snap: &StreamSnapshot) -> usize {
-    FIXED_BYTES + snap.id.len() + snap.history.len() * HISTORY_ENTRY_BYTES
+/// The kept history as the state record describes it: the rows of the stream
+/// are exactly `count` entries from `oldest_t_ns` to `newest_t_ns`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Kept {
+    /// Number of history rows (≥ 1).
+    pub count: u64,
+    /// Time of the oldest row.
+    pub oldest_t_ns: u64,
+    /// Time of the newest row (the propagator's last sample time).
+    pub newest_t_ns: u64,
 }
 
-/// Encodes `snap` (the current [`FORMAT_VERSION`]) into a new buffer.
+/// A decoded state record: the snapshot without its history entries, and the
+/// range of history rows it needs ([`Record::with_history`] joins them).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Record {
+    /// Everything but `history`, which is empty.
+    pub snapshot: StreamSnapshot,
+    /// The kept history's range; `None` when it is empty.
+    pub kept: Option<Kept>,
+}
+
+impl Record {
+    /// The full snapshot, with `entries` (the stream's rows in key order) as
+    /// its history, after checking that they are exactly the kept range.
+    pub fn with_history(self, entries: Vec<HistoryEntry>) -> Result<StreamSnapshot, DecodeError> {
+        let found = (entries.len() as u64, entries.first(), entries.last());
+        match (self.kept, found) {
+            (None, (0, _, _)) => {}
+            (Some(k), (n, Some(first), Some(last)))
+                if n == k.count && first.t_ns == k.oldest_t_ns && last.t_ns == k.newest_t_ns => {}
+            (kept, (n, first, last)) => {
+                return Err(invalid(
+                    "history",
+                    format!(
+                        "the record keeps {kept:?}, the rows are {n} from {:?} to {:?}",
+                        first.map(|e| e.t_ns),
+                        last.map(|e| e.t_ns)
+                    ),
+                ));
+            }
+        }
+        if entries.windows(2).any(|w| w[1].t_ns <= w[0].t_ns) {
+            return Err(invalid("history", "times do not strictly increase"));
+        }
+        Ok(StreamSnapshot {
+            history: entries,
+            ..self.snapshot
+        })
+    }
+}
+
+/// The encoded size of `snap`'s state record, in bytes (its history rows are
+/// [`HISTORY_ROW_BYTES`] each on top).
+#[must_use]
+pub fn encoded_len(snap: &StreamSnapshot) -> usize {
+    FIXED_BYTES + snap.id.len()
+}
+
+/// Encodes `snap`'s state record (the current [`FORMAT_VERSION`]; its
+/// history entries are not in it, only their range) into a new buffer.
 ///
 /// An id longer than `u16::MAX` bytes cannot occur (the engine's ids are at
 /// most 128 bytes); it would be cut, and the record would then fail to decode.
@@ -124,8 +196,8 @@ pub fn encode(snap: &StreamSnapshot) -> Vec<u8> {
     out
 }
 
-/// Encodes `snap` into `out`, replacing its contents (reuse one buffer for many
-/// records).
+/// Encodes `snap`'s state record into `out`, replacing its contents (reuse one
+/// buffer for many records).
 pub fn encode_into(snap: &StreamSnapshot, out: &mut Vec<u8>) {
     out.clear();
     out.reserve(encoded_len(snap));
@@ -173,13 +245,59 @@ pub fn encode_into(snap: &StreamSnapshot, out: &mut Vec<u8>) {
     }
 
     w.u64(snap.history.len() as u64);
-    for e in &snap.history {
-        w.u64(e.t_ns);
-        w.quat(&e.q);
-        w.vec3(&e.body_rate);
-    }
+    w.u64(snap.history.first().map_or(0, |e| e.t_ns));
+    w.u64(snap.history.last().map_or(0, |e| e.t_ns));
     let crc = crc32fast::hash(w.0);
     w.u32(crc);
+}
+
+fn row_crc(id: &str, t_ns: u64, body: &[u8]) -> u32 {
+    let mut h = crc32fast::Hasher::new();
+    h.update(id.as_bytes());
+    h.update(&t_ns.to_le_bytes());
+    h.update(body);
+    h.finalize()
+}
+
+/// Encodes history entry `e` of stream `id` as its row's value (the key is
+/// `(id, e.t_ns)`).
+#[must_use]
+pub fn encode_row(id: &str, e: &HistoryEntry) -> HistoryRow {
+    let mut v = Vec::with_capacity(HISTORY_ROW_BYTES);
+    let mut w = Writer(&mut v);
+    w.quat(&e.q);
+    w.vec3(&e.body_rate);
+    let crc = row_crc(id, e.t_ns, w.0);
+    w.u32(crc);
+    let mut out = [0u8; HISTORY_ROW_BYTES];
+    out.copy_from_slice(&v);
+    out
+}
+
+/// Decodes the history row stored under `(id, t_ns)`.
+pub fn decode_row(id: &str, t_ns: u64, bytes: &[u8]) -> Result<HistoryEntry, DecodeError> {
+    if bytes.len() < HISTORY_ROW_BYTES {
+        return Err(DecodeError::Truncated {
+            field: "history row",
+        });
+    }
+    if bytes.len() > HISTORY_ROW_BYTES {
+        return Err(DecodeError::TrailingBytes {
+            count: bytes.len() - HISTORY_ROW_BYTES,
+        });
+    }
+    let (body, crc) = bytes.split_at(HISTORY_ROW_BYTES - 4);
+    let stored = u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]);
+    let computed = row_crc(id, t_ns, body);
+    if stored != computed {
+        return Err(DecodeError::Checksum { stored, computed });
+    }
+    let mut r = Reader { buf: body };
+    Ok(HistoryEntry {
+        t_ns,
+        q: from_xyzw(r.xyzw("history row")?),
+        body_rate: r.vec3("history row")?,
+    })
 }
 
 struct Writer<'a>(&'a mut Vec<u8>);
@@ -268,8 +386,9 @@ impl<'a> Reader<'a> {
     }
 }
 
-/// Decodes the record stored under `key`, checking it (see the module docs).
-pub fn decode(key: &str, bytes: &[u8]) -> Result<StreamSnapshot, DecodeError> {
+/// Decodes the state record stored under `key`, checking it (see the module
+/// docs).
+pub fn decode(key: &str, bytes: &[u8]) -> Result<Record, DecodeError> {
     let Some((body, crc)) = bytes.split_last_chunk::<4>() else {
         return Err(DecodeError::Truncated { field: "checksum" });
     };
@@ -286,14 +405,14 @@ pub fn decode(key: &str, bytes: &[u8]) -> Result<StreamSnapshot, DecodeError> {
             supported: FORMAT_VERSION,
         });
     }
-    let snap = decode_body(key, &mut r)?;
+    let rec = decode_body(key, &mut r)?;
     if !r.buf.is_empty() {
         return Err(DecodeError::TrailingBytes { count: r.buf.len() });
     }
-    Ok(snap)
+    Ok(rec)
 }
 
-fn decode_body(key: &str, r: &mut Reader<'_>) -> Result<StreamSnapshot, DecodeError> {
+fn decode_body(key: &str, r: &mut Reader<'_>) -> Result<Record, DecodeError> {
     let id_len = usize::from(r.u16("id length")?);
     let id =
         std::str::from_utf8(r.bytes(id_len, "id")?).map_err(|e| invalid("id", e.to_string()))?;
@@ -394,37 +513,36 @@ fn decode_body(key: &str, r: &mut Reader<'_>) -> Result<StreamSnapshot, DecodeEr
     }
 
     let count = r.u64("history count")?;
-    let fits = usize::try_from(count)
-        .ok()
-        .and_then(|c| c.checked_mul(HISTORY_ENTRY_BYTES))
-        .is_some_and(|b| b <= r.buf.len());
-    if !fits {
-        return Err(DecodeError::Truncated { field: "history" });
-    }
-    // `fits` bounds `count` by the record's length, so this cannot truncate.
-    let mut history = Vec::with_capacity(count as usize);
-    let mut prev: Option<u64> = None;
-    for _ in 0..count {
-        let t_ns = r.u64("history")?;
-        if prev.is_some_and(|p| t_ns <= p) {
-            return Err(invalid("history", "times do not strictly increase"));
+    let oldest_t_ns = r.u64("history oldest")?;
+    let newest_t_ns = r.u64("history newest")?;
+    let kept = match count {
+        0 if oldest_t_ns == 0 && newest_t_ns == 0 => None,
+        1 if oldest_t_ns == newest_t_ns => Some(1),
+        n if n >= 2 && oldest_t_ns < newest_t_ns && n - 1 <= newest_t_ns - oldest_t_ns => Some(n),
+        _ => {
+            return Err(invalid(
+                "history",
+                format!("{count} entries cannot span {oldest_t_ns}..={newest_t_ns}"),
+            ));
         }
-        prev = Some(t_ns);
-        history.push(HistoryEntry {
-            t_ns,
-            q: from_xyzw(r.xyzw("history")?),
-            body_rate: r.vec3("history")?,
-        });
     }
+    .map(|count| Kept {
+        count,
+        oldest_t_ns,
+        newest_t_ns,
+    });
 
-    Ok(StreamSnapshot {
-        id: id.to_string(),
-        shm_key,
-        epoch,
-        config,
-        propagator,
-        counters,
-        history,
+    Ok(Record {
+        snapshot: StreamSnapshot {
+            id: id.to_string(),
+            shm_key,
+            epoch,
+            config,
+            propagator,
+            counters,
+            history: Vec::new(),
+        },
+        kept,
     })
 }
 
@@ -476,14 +594,42 @@ mod tests {
         }
     }
 
+    fn rows(s: &StreamSnapshot) -> Vec<HistoryEntry> {
+        s.history
+            .iter()
+            .map(|e| decode_row(&s.id, e.t_ns, &encode_row(&s.id, e)).unwrap())
+            .collect()
+    }
+
     #[test]
     fn round_trip_is_exact_and_sized() {
         let s = sample();
         let b = encode(&s);
         assert_eq!(b.len(), encoded_len(&s));
-        let d = decode("imu-0", &b).unwrap();
+        let rec = decode("imu-0", &b).unwrap();
+        assert!(rec.snapshot.history.is_empty());
+        assert_eq!(
+            rec.kept,
+            Some(Kept {
+                count: 2,
+                oldest_t_ns: 10,
+                newest_t_ns: 20
+            })
+        );
+        let d = rec.with_history(rows(&s)).unwrap();
         assert_eq!(d, s);
         assert_eq!(encode(&d), b, "bit-identical re-encoding");
+        for (a, b) in d.history.iter().zip(&s.history) {
+            assert_eq!(encode_row("imu-0", a), encode_row("imu-0", b));
+        }
+        // An empty history.
+        let empty = StreamSnapshot {
+            history: Vec::new(),
+            ..s
+        };
+        let rec = decode("imu-0", &encode(&empty)).unwrap();
+        assert_eq!(rec.kept, None);
+        assert_eq!(rec.with_history(Vec::new()).unwrap(), empty);
     }
 
     #[test]
@@ -499,6 +645,69 @@ mod tests {
                 assert!(decode("imu-0", &c).is_err(), "byte {i} bit {bit}");
             }
         }
+        let e = sample().history[1];
+        let row = encode_row("imu-0", &e);
+        assert_eq!(decode_row("imu-0", 20, &row), Ok(e));
+        for n in 0..row.len() {
+            assert!(
+                decode_row("imu-0", 20, &row[..n]).is_err(),
+                "row cut to {n}"
+            );
+        }
+        let mut long = row.to_vec();
+        long.push(0);
+        assert_eq!(
+            decode_row("imu-0", 20, &long),
+            Err(DecodeError::TrailingBytes { count: 1 })
+        );
+        for i in 0..row.len() {
+            for bit in 0..8 {
+                let mut c = row;
+                c[i] ^= 1 << bit;
+                assert!(
+                    decode_row("imu-0", 20, &c).is_err(),
+                    "row byte {i} bit {bit}"
+                );
+            }
+        }
+        // The same bytes under another key (time or stream) are refused.
+        assert!(matches!(
+            decode_row("imu-0", 21, &row),
+            Err(DecodeError::Checksum { .. })
+        ));
+        assert!(matches!(
+            decode_row("imu-1", 20, &row),
+            Err(DecodeError::Checksum { .. })
+        ));
+    }
+
+    #[test]
+    fn rows_must_be_exactly_the_kept_range() {
+        let s = sample();
+        let rec = || decode("imu-0", &encode(&s)).unwrap();
+        let all = rows(&s);
+        let bad = |v: Vec<HistoryEntry>| {
+            assert!(matches!(
+                rec().with_history(v),
+                Err(DecodeError::Invalid {
+                    field: "history",
+                    ..
+                })
+            ));
+        };
+        bad(Vec::new());
+        bad(all[..1].to_vec());
+        bad(all[1..].to_vec());
+        let mut extra = all.clone();
+        extra.push(HistoryEntry { t_ns: 30, ..all[1] });
+        bad(extra);
+        let mut moved = all.clone();
+        moved[0].t_ns = 11;
+        bad(moved);
+        let mut swapped = all.clone();
+        swapped.swap(0, 1);
+        bad(swapped);
+        assert!(rec().with_history(all).is_ok());
     }
 
     /// Re-seals a body (everything but the CRC) with a correct CRC, to reach the
@@ -560,14 +769,22 @@ mod tests {
             })
         ));
 
-        // A history count far beyond the record's length: an error, no huge
-        // allocation.
-        let hist_count_off = body.len() - 2 * HISTORY_ENTRY_BYTES - 8;
-        let mut v = body.clone();
-        v[hist_count_off..hist_count_off + 8].copy_from_slice(&u64::MAX.to_le_bytes());
-        assert_eq!(
-            decode("imu-0", &seal(v)),
-            Err(DecodeError::Truncated { field: "history" })
-        );
+        // A kept range that its count cannot fill (u64::MAX entries in
+        // 10..=20), and a count of 0 with times: errors.
+        let count_off = body.len() - 3 * 8;
+        for count in [u64::MAX, 0, 12] {
+            let mut v = body.clone();
+            v[count_off..count_off + 8].copy_from_slice(&count.to_le_bytes());
+            assert!(
+                matches!(
+                    decode("imu-0", &seal(v)),
+                    Err(DecodeError::Invalid {
+                        field: "history",
+                        ..
+                    })
+                ),
+                "count {count}"
+            );
+        }
     }
 }

@@ -26,9 +26,14 @@ pub enum StoreError {
         /// Why.
         source: redb::DatabaseError,
     },
-    /// [`crate::Store::open`]: the database was written by a build with a
-    /// newer (or unknown) table layout.
-    #[error("database layout version {found} is not supported (this build uses {supported})")]
+    /// [`crate::Store::open`]: the database was written by a build with
+    /// another table layout: a newer one, or an older one (this build does not
+    /// migrate them; layout 1 kept the history inside each stream's record).
+    #[error(
+        "database layout version {found} is not supported (this build reads and writes only \
+         version {supported}; older layouts are not migrated: move the data directory aside \
+         or delete it)"
+    )]
     UnsupportedLayout {
         /// The layout version stored in the database.
         found: u64,

@@ -96,6 +96,24 @@ mod tests {
         assert_eq!(on_disk.len(), 1);
         assert_eq!(on_disk[0].id, "a");
         assert_eq!(on_disk[0].counters.accepted, 1);
+        assert_eq!(on_disk[0], e.snapshot("a").unwrap(), "history included");
+
+        // A failed incremental write: its rows are retried with the next.
+        let more = |from: u64| -> Vec<Sample> {
+            (from..from + 3)
+                .map(|k| Sample {
+                    t_ns: 10 + k,
+                    gyro: [0.1, 0.0, 0.2],
+                })
+                .collect()
+        };
+        e.ingest("a", &more(0)).unwrap();
+        store.fail_next_write.store(true, Ordering::SeqCst);
+        assert!(f.flush(&e).is_err());
+        e.ingest("a", &more(3)).unwrap();
+        f.flush(&e).unwrap();
+        assert_eq!(store.load_all().unwrap(), vec![e.snapshot("a").unwrap()]);
+        assert_eq!(e.snapshot("a").unwrap().history.len(), 7);
 
         // Nothing left: no transaction.
         let r = f.flush(&e).unwrap();

@@ -1,12 +1,16 @@
 //! [`Store`]: the redb database of stream snapshots — open, load, and the one
-//! atomic, fsynced write; plus the serialised drain-and-write cycle that
-//! [`crate::Flusher`] and [`crate::GroupCommitter`] share.
+//! atomic, fsynced, incremental write; plus the serialised drain-and-write
+//! cycle that [`crate::Flusher`] and [`crate::GroupCommitter`] share.
 
-use crate::codec::{self, DecodeError};
+use crate::codec::{self, DecodeError, HistoryRow};
 use crate::error::{StoreError, db as db_err};
 use orient_engine::{Engine, StreamId, StreamSnapshot};
 use parking_lot::Mutex;
-use redb::{Database, Durability, ReadableDatabase, ReadableTable, TableDefinition};
+use redb::{
+    Database, Durability, ReadableDatabase, ReadableTable, StorageError, Table, TableDefinition,
+};
+use std::cmp::Ordering;
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -15,10 +19,13 @@ pub const DB_FILE: &str = "orientd.redb";
 
 /// The table layout this build reads and writes (stored in the `meta` table under
 /// `"layout"`).
-pub const LAYOUT_VERSION: u64 = 1;
+pub const LAYOUT_VERSION: u64 = 2;
 
-/// Stream id → encoded [`StreamSnapshot`] (see [`crate::codec`]).
+/// Stream id → its encoded state record (see [`crate::codec`]).
 pub(crate) const STREAMS: TableDefinition<&str, &[u8]> = TableDefinition::new("streams");
+/// (stream id, t_ns) → one encoded history entry (see [`crate::codec`]); a
+/// stream's rows are one contiguous key range, oldest first.
+pub(crate) const HISTORY: TableDefinition<(&str, u64), &[u8]> = TableDefinition::new("history");
 /// Name → value: `"layout"` = [`LAYOUT_VERSION`].
 pub(crate) const META: TableDefinition<&str, u64> = TableDefinition::new("meta");
 const LAYOUT_KEY: &str = "layout";
@@ -30,8 +37,9 @@ pub struct WriteReport {
     pub streams: usize,
     /// Ids deleted (including ids that had no record).
     pub deleted: usize,
-    /// Bytes of encoded snapshot values written (keys and redb's own overhead
-    /// not included).
+    /// Bytes of encoded values written: each state record, plus
+    /// [`codec::HISTORY_ROW_BYTES`] per history row appended (keys, deleted
+    /// rows and redb's own overhead not included).
     pub bytes: u64,
     /// Time to open the transaction, encode and insert (before the commit).
     pub encode: Duration,
@@ -71,6 +79,11 @@ pub struct Store {
     /// (the group-commit guarantee depends on it; see the crate docs). Holds the
     /// ids whose delete failed to commit, written first by the next cycle.
     drain: Mutex<Vec<String>>,
+    /// What is on disk per stream id, as this store verified it (loaded it
+    /// or wrote it); a stream missing here is written in full. Locked for the whole of a
+    /// write (from the transaction's start until the map is updated after its
+    /// commit) and of a load, so it always describes the last commit.
+    on_disk: Mutex<HashMap<String, OnDisk>>,
     /// Test hook: make the next `write` fail before it commits.
     #[cfg(test)]
     pub(crate) fail_next_write: std::sync::atomic::AtomicBool,
@@ -82,6 +95,154 @@ impl std::fmt::Debug for Store {
             .field("path", &self.path)
             .finish_non_exhaustive()
     }
+}
+
+/// What the last commit left on disk for one stream.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct OnDisk {
+    epoch: u64,
+    /// `None`: no history rows.
+    rows: Option<Rows>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Rows {
+    oldest_t_ns: u64,
+    newest_t_ns: u64,
+    /// The newest row's bytes: a snapshot continues what is on disk only if it
+    /// holds exactly this entry at `newest_t_ns`.
+    newest: HistoryRow,
+}
+
+impl OnDisk {
+    /// What writing `s` in full leaves on disk.
+    fn of(s: &StreamSnapshot) -> Self {
+        let rows = match (s.history.first(), s.history.last()) {
+            (Some(first), Some(last)) => Some(Rows {
+                oldest_t_ns: first.t_ns,
+                newest_t_ns: last.t_ns,
+                newest: codec::encode_row(&s.id, last),
+            }),
+            _ => None,
+        };
+        Self {
+            epoch: s.epoch,
+            rows,
+        }
+    }
+}
+
+/// How one snapshot's history is written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Plan {
+    /// Delete every row of the stream, then insert all of the snapshot's.
+    Full,
+    /// The rows on disk are a part of the snapshot's history: delete those
+    /// older than `delete_before` (if any), insert the entries from index
+    /// `append_from` on.
+    Incremental {
+        delete_before: Option<u64>,
+        append_from: usize,
+    },
+}
+
+/// Whether `s` continues what is on disk: the same incarnation (epoch), a kept
+/// window that starts no earlier than the rows on disk, and the newest row on
+/// disk present, bit for bit, in `s`. Anything else (unknown to this store,
+/// replaced, colliding epochs from another engine, an older snapshot) is
+/// written in full.
+fn plan(known: Option<&OnDisk>, s: &StreamSnapshot) -> Plan {
+    let Some(d) = known.filter(|d| d.epoch == s.epoch) else {
+        return Plan::Full;
+    };
+    let Some(rows) = d.rows else {
+        return Plan::Incremental {
+            delete_before: None,
+            append_from: 0,
+        };
+    };
+    let Some(first) = s.history.first().filter(|f| f.t_ns >= rows.oldest_t_ns) else {
+        return Plan::Full;
+    };
+    let i = s.history.partition_point(|e| e.t_ns < rows.newest_t_ns);
+    match s.history.get(i) {
+        Some(e) if e.t_ns == rows.newest_t_ns && codec::encode_row(&s.id, e) == rows.newest => {
+            Plan::Incremental {
+                delete_before: (first.t_ns > rows.oldest_t_ns).then_some(first.t_ns),
+                append_from: i + 1,
+            }
+        }
+        _ => Plan::Full,
+    }
+}
+
+/// Deletes `id`'s history rows older than `before`, or all of them.
+fn delete_rows(
+    history: &mut Table<(&str, u64), &[u8]>,
+    id: &str,
+    before: Option<u64>,
+) -> Result<(), StoreError> {
+    match before {
+        Some(t) => history.retain_in((id, 0u64)..(id, t), |_, _| false),
+        None => history.retain_in((id, 0u64)..=(id, u64::MAX), |_, _| false),
+    }
+    .map_err(db_err)
+}
+
+type HistoryRange<'a> = std::iter::Peekable<redb::Range<'a, (&'static str, u64), &'static [u8]>>;
+type RowGuards<'a> = (
+    redb::AccessGuard<'a, (&'static str, u64)>,
+    redb::AccessGuard<'a, &'static [u8]>,
+);
+
+/// The next history row (the caller has peeked that there is one).
+fn next_row<'a>(rows: &mut HistoryRange<'a>) -> Result<RowGuards<'a>, StoreError> {
+    match rows.next() {
+        Some(r) => r.map_err(db_err),
+        None => Err(db_err(StorageError::Corrupted(
+            "history rows ended while being read".into(),
+        ))),
+    }
+}
+
+/// How the next history row's stream id compares with `id` (`None`: no rows
+/// left).
+fn next_cmp(rows: &mut HistoryRange<'_>, id: &str) -> Result<Option<Ordering>, StoreError> {
+    match rows.peek() {
+        None => Ok(None),
+        Some(Ok((k, _))) => Ok(Some(k.value().0.cmp(id))),
+        Some(Err(_)) => next_row(rows).map(|_| None),
+    }
+}
+
+/// Consumes every row of the next row's stream id: returns that id and how
+/// many rows it had.
+fn skip_id(rows: &mut HistoryRange<'_>) -> Result<(String, u64), StoreError> {
+    let (k, _) = next_row(rows)?;
+    let id = k.value().0.to_string();
+    let mut n = 1;
+    while next_cmp(rows, &id)? == Some(Ordering::Equal) {
+        next_row(rows)?;
+        n += 1;
+    }
+    Ok((id, n))
+}
+
+/// Reports history rows of `id` that have no state record.
+fn orphan_found(
+    on_disk: &mut HashMap<String, OnDisk>,
+    f: &mut impl FnMut(&str, Result<StreamSnapshot, DecodeError>) -> Result<(), StoreError>,
+    id: &str,
+    n: u64,
+) -> Result<(), StoreError> {
+    on_disk.remove(id);
+    f(
+        id,
+        Err(DecodeError::Invalid {
+            field: "history",
+            reason: format!("{n} history rows without a stream record"),
+        }),
+    )
 }
 
 impl Store {
@@ -106,6 +267,7 @@ impl Store {
         txn.set_durability(Durability::Immediate).map_err(db_err)?;
         {
             txn.open_table(STREAMS).map_err(db_err)?;
+            txn.open_table(HISTORY).map_err(db_err)?;
             let mut meta = txn.open_table(META).map_err(db_err)?;
             let found = meta.get(LAYOUT_KEY).map_err(db_err)?.map(|v| v.value());
             match found {
@@ -126,6 +288,7 @@ impl Store {
             db,
             path,
             drain: Mutex::new(Vec::new()),
+            on_disk: Mutex::new(HashMap::new()),
             #[cfg(test)]
             fail_next_write: std::sync::atomic::AtomicBool::new(false),
         })
@@ -137,28 +300,31 @@ impl Store {
         &self.path
     }
 
-    /// Every persisted stream, sorted by id. The first record that cannot be
-    /// decoded fails the whole load with [`StoreError::Corrupt`] (use
-    /// [`Store::load_lenient`] to start with the readable ones).
+    /// Every persisted stream (its state record joined with its history
+    /// rows), sorted by id. The first stream that cannot be decoded (its
+    /// record, any of its rows, or rows that are not exactly its kept range)
+    /// and any history rows without a record fail the whole load with
+    /// [`StoreError::Corrupt`] (use [`Store::load_lenient`] to start with the
+    /// readable ones).
     pub fn load_all(&self) -> Result<Vec<StreamSnapshot>, StoreError> {
         let mut out = Vec::new();
-        self.for_each_record(|id, bytes| {
-            let snap = codec::decode(id, bytes).map_err(|source| StoreError::Corrupt {
+        self.for_each_stream(|id, r| {
+            out.push(r.map_err(|source| StoreError::Corrupt {
                 id: id.to_string(),
                 source,
-            })?;
-            out.push(snap);
+            })?);
             Ok(())
         })?;
         Ok(out)
     }
 
     /// Every persisted stream that decodes, and the keys of those that do not
-    /// (with why). Fails only on a database error.
+    /// (with why; including ids that have history rows but no record). Fails
+    /// only on a database error.
     pub fn load_lenient(&self) -> Result<Loaded, StoreError> {
         let mut out = Loaded::default();
-        self.for_each_record(|id, bytes| {
-            match codec::decode(id, bytes) {
+        self.for_each_stream(|id, r| {
+            match r {
                 Ok(s) => out.streams.push(s),
                 Err(e) => out.corrupt.push((id.to_string(), e)),
             }
@@ -167,15 +333,53 @@ impl Store {
         Ok(out)
     }
 
-    fn for_each_record(
+    /// Walks the `streams` and `history` tables together, in key order (both
+    /// are sorted by stream id first), and calls `f` once per id with its
+    /// reassembled snapshot or why it is unreadable, in id order. Records
+    /// what it read in `on_disk` (under that lock, so no write commits
+    /// between the read and the update).
+    fn for_each_stream(
         &self,
-        mut f: impl FnMut(&str, &[u8]) -> Result<(), StoreError>,
+        mut f: impl FnMut(&str, Result<StreamSnapshot, DecodeError>) -> Result<(), StoreError>,
     ) -> Result<(), StoreError> {
+        let mut on_disk = self.on_disk.lock();
         let txn = self.db.begin_read().map_err(db_err)?;
-        let table = txn.open_table(STREAMS).map_err(db_err)?;
-        for row in table.iter().map_err(db_err)? {
-            let (k, v) = row.map_err(db_err)?;
-            f(k.value(), v.value())?;
+        let streams = txn.open_table(STREAMS).map_err(db_err)?;
+        let history = txn.open_table(HISTORY).map_err(db_err)?;
+        let mut rows = history.iter().map_err(db_err)?.peekable();
+
+        for rec in streams.iter().map_err(db_err)? {
+            let (k, v) = rec.map_err(db_err)?;
+            let id = k.value();
+            while next_cmp(&mut rows, id)? == Some(Ordering::Less) {
+                let (orphan, n) = skip_id(&mut rows)?;
+                orphan_found(&mut on_disk, &mut f, &orphan, n)?;
+            }
+            let record = codec::decode(id, v.value());
+            let mut entries = Vec::new();
+            let mut bad_row = None;
+            while next_cmp(&mut rows, id)? == Some(Ordering::Equal) {
+                let (rk, rv) = next_row(&mut rows)?;
+                if bad_row.is_none() {
+                    match codec::decode_row(id, rk.value().1, rv.value()) {
+                        Ok(e) => entries.push(e),
+                        Err(e) => bad_row = Some(e),
+                    }
+                }
+            }
+            let snap = record.and_then(|r| match bad_row {
+                Some(e) => Err(e),
+                None => r.with_history(entries),
+            });
+            match &snap {
+                Ok(s) => on_disk.insert(id.to_string(), OnDisk::of(s)),
+                Err(_) => on_disk.remove(id),
+            };
+            f(id, snap)?;
+        }
+        while rows.peek().is_some() {
+            let (orphan, n) = skip_id(&mut rows)?;
+            orphan_found(&mut on_disk, &mut f, &orphan, n)?;
         }
         Ok(())
     }
@@ -194,9 +398,17 @@ impl Store {
 
     /// Writes in one redb transaction, committed with
     /// [`Durability::Immediate`] (fsync before returning): first removes every
-    /// id in `deleted`, then writes every snapshot (so a snapshot of a deleted
-    /// id wins; of two snapshots of one id, the later). After a crash either
-    /// all of it is on disk or none of it.
+    /// id in `deleted` (its record and its history rows), then writes every
+    /// snapshot (so a snapshot of a deleted id wins; of two snapshots of one
+    /// id, the later). After a crash either all of it is on disk or none of it.
+    ///
+    /// A snapshot's state record is always rewritten; of its history only the
+    /// entries newer than the stream's newest row on disk are inserted, and
+    /// the rows older than its oldest entry deleted — when it continues what is
+    /// on disk (same [`StreamSnapshot::epoch`], and the newest row on disk is
+    /// one of its entries, bit for bit). Otherwise (a new or replaced stream,
+    /// or anything this store cannot vouch for) all of the stream's rows are
+    /// deleted and all of its entries inserted.
     ///
     /// Errors: [`StoreError::InvalidSnapshot`] (nothing written),
     /// [`StoreError::Database`] (the transaction is rolled back).
@@ -214,22 +426,87 @@ impl Store {
                 reason: e.to_string(),
             });
         }
+        let mut on_disk = self.on_disk.lock();
+        // What this write leaves on disk, per id (`None`: nothing).
+        let mut after: HashMap<&str, Option<OnDisk>> = HashMap::new();
+        let r = self.write_txn(snapshots, deleted, &on_disk, &mut after);
+        match &r {
+            Ok(_) => {
+                for (id, d) in after {
+                    match d {
+                        Some(d) => on_disk.insert(id.to_string(), d),
+                        None => on_disk.remove(id),
+                    };
+                }
+            }
+            // Whether a failed commit reached the disk is unknown: forget
+            // these ids, so the next write reads what is there.
+            Err(_) => {
+                for id in after.keys() {
+                    on_disk.remove(*id);
+                }
+            }
+        }
+        r
+    }
+
+    fn write_txn<'a>(
+        &self,
+        snapshots: &'a [StreamSnapshot],
+        deleted: &'a [String],
+        on_disk: &HashMap<String, OnDisk>,
+        after: &mut HashMap<&'a str, Option<OnDisk>>,
+    ) -> Result<WriteReport, StoreError> {
         let start = Instant::now();
         let mut txn = self.db.begin_write().map_err(db_err)?;
         txn.set_durability(Durability::Immediate).map_err(db_err)?;
         let mut bytes = 0u64;
         {
             let mut table = txn.open_table(STREAMS).map_err(db_err)?;
+            let mut history = txn.open_table(HISTORY).map_err(db_err)?;
             for id in deleted {
                 table.remove(id.as_str()).map_err(db_err)?;
+                delete_rows(&mut history, id, None)?;
+                after.insert(id.as_str(), None);
             }
             let mut buf = Vec::new();
             for s in snapshots {
+                let id = s.id.as_str();
+                // Unknown (never loaded or written by this store, or
+                // forgotten after a failed write): written in full.
+                let known = match after.get(id) {
+                    Some(d) => *d,
+                    None => on_disk.get(id).copied(),
+                };
+                let append_from = match plan(known.as_ref(), s) {
+                    Plan::Full => {
+                        // Nothing to delete after this write's own delete.
+                        if !(after.contains_key(id) && known.is_none()) {
+                            delete_rows(&mut history, id, None)?;
+                        }
+                        0
+                    }
+                    Plan::Incremental {
+                        delete_before,
+                        append_from,
+                    } => {
+                        if delete_before.is_some() {
+                            delete_rows(&mut history, id, delete_before)?;
+                        }
+                        append_from
+                    }
+                };
+                for e in &s.history[append_from..] {
+                    let row = codec::encode_row(id, e);
+                    history
+                        .insert((id, e.t_ns), row.as_slice())
+                        .map_err(db_err)?;
+                    bytes += row.len() as u64;
+                }
                 codec::encode_into(s, &mut buf);
                 bytes += buf.len() as u64;
-                table
-                    .insert(s.id.as_str(), buf.as_slice())
-                    .map_err(db_err)?;
+                table.insert(id, buf.as_slice()).map_err(db_err)?;
+                after.insert(id, Some(OnDisk::of(s)));
             }
         }
         #[cfg(test)]

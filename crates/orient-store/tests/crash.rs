@@ -1,7 +1,9 @@
 //! Crash safety: a child process (this test binary, in child mode) ingests and
 //! group-commits in a loop and is killed with SIGKILL mid-write; the store
 //! must then load without error, with every acknowledged batch in it and every
-//! stream internally consistent. Three kill/restart cycles on one store.
+//! stream exactly a state it had (its state record and its incrementally
+//! written history rows agree: the newest entry is the last sample, the kept
+//! window is the one the engine had). Three kill/restart cycles on one store.
 
 mod common;
 
@@ -13,6 +15,37 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+/// The child's configuration of stream `raw`: a longer history than the shared
+/// configs (bigger writes, and a window that is trimmed while the test runs).
+fn child_config(raw: &orient_engine::RawStreamConfig) -> orient_engine::RawStreamConfig {
+    orient_engine::RawStreamConfig {
+        history_s: Some(5.0),
+        ..*raw
+    }
+}
+
+/// The state stream `s` had after its first `s.counters.accepted` samples,
+/// computed afresh: the restored stream must be exactly that, history included
+/// (same entries, the same kept window, newest = last sample).
+fn replayed(s: &orient_engine::StreamSnapshot) -> orient_engine::StreamSnapshot {
+    let (_, raw) = all_configs()
+        .into_iter()
+        .find(|(id, _)| *id == s.id)
+        .expect("a known stream");
+    let e = engine();
+    put(&e, &s.id, &child_config(&raw));
+    let mut n = 0;
+    while n < s.counters.accepted {
+        e.ingest(&s.id, &batch(n, BATCH)).unwrap();
+        n += BATCH;
+    }
+    orient_engine::StreamSnapshot {
+        epoch: s.epoch,
+        shm_key: s.shm_key,
+        ..e.snapshot(&s.id).unwrap()
+    }
+}
 
 /// Set (to the data dir) in the child's environment: selects child mode.
 const CHILD_ENV: &str = "ORIENT_STORE_CRASH_CHILD_DIR";
@@ -36,12 +69,7 @@ fn crash_child_mode() {
     let configs = all_configs();
     for (id, raw) in &configs {
         if e.view(id).is_err() {
-            // Longer history than the shared configs: bigger writes.
-            let raw = orient_engine::RawStreamConfig {
-                history_s: Some(5.0),
-                ..*raw
-            };
-            put(&e, id, &raw);
+            put(&e, id, &child_config(raw));
         }
     }
     let gc = GroupCommitter::spawn(store, e.clone()).expect("child: committer");
@@ -93,6 +121,7 @@ fn killed_mid_write_keeps_every_acknowledged_batch() {
     let dir = tempfile::tempdir().unwrap();
     let exe = std::env::current_exe().unwrap();
     let mut acked = BTreeMap::new();
+    let mut trimmed = false;
     for cycle in 0..3 {
         let mut child = Command::new(&exe)
             .args([
@@ -132,7 +161,11 @@ fn killed_mid_write_keeps_every_acknowledged_batch() {
                 s.counters.accepted
             );
             assert_eq!(s.counters.accepted % BATCH, 0, "whole batches only");
+            let want = replayed(s);
+            assert_eq!(s, &want, "cycle {cycle}: {} is a state it really had", s.id);
+            trimmed |= s.history.len() < s.counters.accepted as usize;
         }
     }
     assert_eq!(acked.len(), all_configs().len());
+    assert!(trimmed, "some kept window moved (rows were deleted)");
 }

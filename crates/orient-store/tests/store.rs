@@ -47,7 +47,9 @@ fn write_then_load_sorted_by_id() {
     assert_eq!((r.streams, r.deleted), (3, 0));
     assert_eq!(
         r.bytes,
-        s.iter().map(|s| codec::encoded_len(s) as u64).sum::<u64>()
+        s.iter()
+            .map(|s| (codec::encoded_len(s) + s.history.len() * codec::HISTORY_ROW_BYTES) as u64)
+            .sum::<u64>()
     );
     let back = store.load_all().unwrap();
     assert_eq!(ids(&back), ["a", "b", "c"]);

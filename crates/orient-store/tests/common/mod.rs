@@ -77,9 +77,15 @@ pub fn batch_after_gap(from: u64, n: u64, gap_ns: u64) -> Vec<Sample> {
     b
 }
 
-/// The snapshot's encoding: equal bytes mean bit-identical snapshots.
+/// The snapshot's encoding (state record, then every history row): equal
+/// bytes mean bit-identical snapshots.
 pub fn bits(s: &StreamSnapshot) -> Vec<u8> {
-    orient_store::codec::encode(s)
+    let mut b = orient_store::codec::encode(s);
+    for e in &s.history {
+        b.extend_from_slice(&e.t_ns.to_le_bytes());
+        b.extend_from_slice(&orient_store::codec::encode_row(&s.id, e));
+    }
+    b
 }
 
 /// Checks the invariants a snapshot of a stream fed by [`batch`] (from 0,
