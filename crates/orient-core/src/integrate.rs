@@ -117,6 +117,10 @@ pub struct PropagatorState {
 pub struct Propagator {
     config: PropagatorConfig,
     state: PropagatorState,
+    /// The slope of the newest interval (`knots[len−2] → knots[len−1]`), when
+    /// `len ≥ 2`: derived from the knots (so not part of the state), cached so
+    /// that each interval's slope is computed once.
+    last_slope: Option<Slope>,
 }
 
 const ZERO_KNOT: Knot = Knot {
@@ -139,16 +143,20 @@ impl RatePoly {
     /// last two when `prev2` is `None`.
     #[inline]
     fn fit(prev2: Option<&Knot>, prev1: &Knot, new: &Knot) -> Self {
-        // Divisions are the costly part of this step: one reciprocal per
-        // interval, then only multiplications.
-        let h = ns_to_s(new.t_ns - prev1.t_ns);
-        let a = prev1.rate;
-        let d2 = (new.rate - a) * (1.0 / h); // = b + c h
-        match prev2 {
-            Some(k0) => {
-                let h1 = ns_to_s(prev1.t_ns - k0.t_ns);
-                let d0 = (a - k0.rate) * (1.0 / h1); // = b − c h1
-                let c = (d2 - d0) * (1.0 / (h1 + h));
+        let prev = prev2.map(|k0| Slope::between(k0, prev1));
+        Self::fit_with(prev.as_ref(), &Slope::between(prev1, new), prev1)
+    }
+
+    /// The same fit from the two intervals' slopes (`prev`: from `t_{k−2}` to
+    /// `t_{k−1}`, if known; `last`: from `t_{k−1}` to `t_k`), so that a
+    /// propagator computes each interval's slope — and its one division — once.
+    #[inline]
+    fn fit_with(prev: Option<&Slope>, last: &Slope, prev1: &Knot) -> Self {
+        let (a, h, d2) = (prev1.rate, last.h, last.d); // d2 = b + c h
+        match prev {
+            Some(p) => {
+                // p.d = b − c h1
+                let c = (d2 - p.d) * (1.0 / (p.h + h));
                 Self {
                     a,
                     b: d2 - c * h,
@@ -169,23 +177,42 @@ impl RatePoly {
     #[inline]
     fn increment(&self) -> Vec3 {
         let h = self.h;
-        (self.a + (self.b * 0.5 + self.c * (h / 3.0)) * h) * h
+        (self.a + (self.b * 0.5 + self.c * (h * (1.0 / 3.0))) * h) * h
     }
 
     /// `∫₀ʰ θ(s) × ω(s) ds = a×b h³/6 + a×c h⁴/6 + b×c h⁵/30` (expand
     /// `θ × ω` term by term; `x × x = 0` removes the rest).
     #[inline]
     fn coning(&self) -> Vec3 {
+        // Constants as products: a division by 6 or 30 is as slow as any other.
         let h = self.h;
         let h3 = h * h * h;
-        (self.a.cross(&self.b) + self.a.cross(&self.c) * h) * (h3 / 6.0)
-            + self.b.cross(&self.c) * (h3 * h * h / 30.0)
+        (self.a.cross(&self.b) + self.a.cross(&self.c) * h) * (h3 * (1.0 / 6.0))
+            + self.b.cross(&self.c) * (h3 * h * h * (1.0 / 30.0))
     }
 
     /// `ω'(h) = b + 2 c h`: the rate's derivative at the newest sample.
     #[inline]
     fn derivative_at_end(&self) -> Vec3 {
         self.b + self.c * (2.0 * self.h)
+    }
+}
+
+/// One interval's length (s) and mean rate change `(ω_end − ω_start)/h`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Slope {
+    h: f64,
+    d: Vec3,
+}
+
+impl Slope {
+    #[inline]
+    fn between(from: &Knot, to: &Knot) -> Self {
+        let h = ns_to_s(to.t_ns - from.t_ns);
+        Self {
+            h,
+            d: (to.rate - from.rate) * (1.0 / h),
+        }
     }
 }
 
@@ -206,6 +233,7 @@ impl Propagator {
                 knots: [ZERO_KNOT; 3],
                 len: 0,
             },
+            last_slope: None,
         }
     }
 
@@ -214,7 +242,13 @@ impl Propagator {
     pub fn restore(config: PropagatorConfig, state: PropagatorState) -> Self {
         let mut state = state;
         state.len = state.len.min(3);
-        Self { config, state }
+        let n = usize::from(state.len);
+        let last_slope = (n >= 2).then(|| Slope::between(&state.knots[n - 2], &state.knots[n - 1]));
+        Self {
+            config,
+            state,
+            last_slope,
+        }
     }
 
     /// The current dynamic state, as plain data.
@@ -293,31 +327,51 @@ impl Propagator {
 
     /// Applies one sample: rate `rate` (rad/s, in the configured frame) at `t_ns`.
     /// On error nothing changes.
+    #[inline]
     pub fn step(&mut self, t_ns: u64, rate: Vec3) -> Result<StepOutcome, StepError> {
-        self.check(t_ns)?;
         let new = Knot { t_ns, rate };
         let s = &mut self.state;
-        let outcome = match s.len {
-            0 => StepOutcome::Started,
-            _ => {
-                let prev1 = s.knots[usize::from(s.len) - 1];
-                if t_ns - prev1.t_ns > self.config.max_gap_ns {
-                    s.len = 0;
-                    StepOutcome::Gap
-                } else {
-                    let prev2 = (s.len >= 2).then(|| s.knots[usize::from(s.len) - 2]);
-                    s.q = advance(&s.q, prev2.as_ref(), &prev1, &new, &self.config);
-                    StepOutcome::Integrated
-                }
-            }
-        };
-        if usize::from(s.len) == s.knots.len() {
-            s.knots.copy_within(1.., 0);
-            s.len -= 1;
+        let len = usize::from(s.len).min(3);
+        if len == 0 {
+            s.knots[0] = new;
+            s.len = 1;
+            self.last_slope = None;
+            return Ok(StepOutcome::Started);
         }
-        s.knots[usize::from(s.len)] = new;
-        s.len += 1;
-        Ok(outcome)
+        let prev1 = s.knots[len - 1];
+        if t_ns <= prev1.t_ns {
+            return Err(StepError::NotAfter {
+                t_ns,
+                prev_t_ns: prev1.t_ns,
+            });
+        }
+        if t_ns - prev1.t_ns > self.config.max_gap_ns {
+            s.knots[0] = new;
+            s.len = 1;
+            self.last_slope = None;
+            return Ok(StepOutcome::Gap);
+        }
+        // Only the coning fit uses the slopes; the other integrators skip the division.
+        let slope =
+            (self.config.integrator == Integrator::Coning).then(|| Slope::between(&prev1, &new));
+        s.q = advance(
+            &s.q,
+            self.last_slope.as_ref(),
+            slope.as_ref(),
+            &prev1,
+            &new,
+            &self.config,
+        );
+        self.last_slope = slope;
+        if len == 3 {
+            s.knots[0] = s.knots[1];
+            s.knots[1] = s.knots[2];
+            s.knots[2] = new;
+        } else {
+            s.knots[len] = new;
+            s.len += 1;
+        }
+        Ok(StepOutcome::Integrated)
     }
 }
 
@@ -325,7 +379,8 @@ impl Propagator {
 #[inline]
 fn advance(
     q: &Quat,
-    prev2: Option<&Knot>,
+    prev_slope: Option<&Slope>,
+    slope: Option<&Slope>,
     prev1: &Knot,
     new: &Knot,
     cfg: &PropagatorConfig,
@@ -345,7 +400,8 @@ fn advance(
             compose(q, &from_rotation_vector(&(new.rate * dt)), cfg.frame)
         }
         Integrator::Coning => {
-            let p = RatePoly::fit(prev2, prev1, new);
+            let slope = slope.copied().unwrap_or_else(|| Slope::between(prev1, new));
+            let p = RatePoly::fit_with(prev_slope, &slope, prev1);
             let phi = match cfg.frame {
                 GyroFrame::Body => p.increment() + p.coning() * 0.5,
                 GyroFrame::World => p.increment() - p.coning() * 0.5,
@@ -353,8 +409,30 @@ fn advance(
             compose(q, &from_rotation_vector(&phi), cfg.frame)
         }
     };
-    // The norm after one step is 1 ± O(ε) (exp, coning) or ≥ 1 (euler), never 0.
-    normalize(&next).unwrap_or(*q)
+    renormalize(&next).unwrap_or(*q)
+}
+
+/// `q / ‖q‖` for a quaternion that one step has moved off the unit sphere.
+///
+/// After an `exp` or `coning` step `‖q‖² = 1 + ε` with ε a few rounding errors;
+/// then one Newton step for `1/√x`, `q · (3 − ‖q‖²)/2`, is exact to rounding
+/// (it leaves `ε' ≈ −3ε²/4` in the squared norm, below 1e-16 for |ε| < 1e-8)
+/// and keeps the square root and the division off the step's dependency
+/// chain. An `euler` step moves the norm by `¼|ω|²dt²`: up to |ε| < 1e-4 two
+/// Newton steps are exact to rounding (`ε'' ≈ 0.4 ε⁴ < 1e-16`); beyond that the
+/// exact `q / √‖q‖²`. `None` for a zero or non-finite norm.
+#[inline]
+fn renormalize(q: &Quat) -> Option<Quat> {
+    let n2 = q.coords.norm_squared();
+    let e = (n2 - 1.0).abs();
+    if e < 1e-8 {
+        Some(scale(1.5 - 0.5 * n2, q))
+    } else if e < 1e-4 {
+        let q1 = scale(1.5 - 0.5 * n2, q);
+        Some(scale(1.5 - 0.5 * q1.coords.norm_squared(), &q1))
+    } else {
+        normalize(q)
+    }
 }
 
 #[inline]

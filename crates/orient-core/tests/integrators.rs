@@ -239,3 +239,29 @@ fn angular_acceleration_is_exact_for_linear_ramp() {
         }
     }
 }
+
+#[test]
+fn every_step_is_renormalised_to_rounding() {
+    // Large and small steps, every integrator and frame: the fast Newton
+    // renormalisation must leave |q| = 1 to rounding, like q / |q| would.
+    let mut rng = SplitMix(99);
+    for integrator in ALL {
+        for frame in [GyroFrame::Body, GyroFrame::World] {
+            let mut p = Propagator::new(quat(0.3, -0.2, 0.1, 0.9), cfg(integrator, frame));
+            let mut t = 0u64;
+            for k in 0..5000 {
+                // dt from 10 µs to 20 ms, |ω| up to ~60 rad/s: ε = ¼|ω|²dt² spans 1e-12 .. 0.4.
+                let dt = (10_000.0 * 2000f64.powf(0.5 + 0.5 * rng.symmetric())) as u64;
+                t += dt.max(1);
+                let w = Vec3::new(rng.symmetric(), rng.symmetric(), rng.symmetric()) * 35.0;
+                p.step(t, w).unwrap();
+                let n = p.attitude().norm();
+                assert!(
+                    (n - 1.0).abs() <= 4.0 * f64::EPSILON,
+                    "{integrator:?} {frame:?} step {k}: |q| - 1 = {:e}",
+                    n - 1.0
+                );
+            }
+        }
+    }
+}
