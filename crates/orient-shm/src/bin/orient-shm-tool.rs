@@ -15,7 +15,7 @@
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
 use orient_engine::{Engine, EngineConfig, RawStreamConfig, StreamId};
-use orient_wire::shm::{Attitude, GyroBatchHeader, GyroSample, ServiceNames};
+use orient_wire::shm::{Attitude, GyroBatchHeader, GyroSample, IngestResult, ServiceNames};
 use std::io::{BufRead, Write};
 use std::sync::Arc;
 use std::time::Duration;
@@ -135,6 +135,12 @@ fn publish(a: &Args) -> Res<()> {
             Err(_) => std::thread::sleep(Duration::from_millis(20)),
         }
     };
+    let results = node
+        .service_builder(&ServiceName::new(&n.results())?)
+        .publish_subscribe::<IngestResult>()
+        .open()?
+        .subscriber_builder()
+        .create()?;
     let publisher = service
         .publisher_builder()
         .initial_max_slice_len(batch)
@@ -178,7 +184,24 @@ fn publish(a: &Args) -> Res<()> {
         out.flush()?;
         std::thread::sleep(period);
     }
-    Ok(())
+    // A publisher's batches live in its own segment: exiting before the daemon
+    // has taken them loses them (proto/shm.md). Wait for the last one's result.
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    if seq == 0 {
+        return Ok(());
+    }
+    loop {
+        while let Some(r) = results.receive()? {
+            if r.shm_key == key && r.batch_seq == seq {
+                writeln!(out, "done {seq} status={}", r.status)?;
+                return Ok(());
+            }
+        }
+        if std::time::Instant::now() > deadline {
+            return Err(format!("no result for batch {seq}").into());
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
 }
 
 fn subscribe(a: &Args) -> Res<()> {

@@ -81,6 +81,24 @@ impl Iox {
     }
 }
 
+impl Drop for Iox {
+    /// iceoryx2 keeps one small global-management segment per file prefix in
+    /// /dev/shm by design; remove this test's once all its nodes are gone
+    /// (the `Iox` is declared first in each test, so it is dropped last).
+    fn drop(&mut self) {
+        if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+            for e in entries.flatten() {
+                if e.file_name()
+                    .to_string_lossy()
+                    .starts_with(&self.iox_prefix)
+                {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+    }
+}
+
 /// Counts what the adapter reports through its hook.
 #[derive(Default)]
 pub struct Hooks {
