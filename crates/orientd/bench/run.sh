@@ -17,7 +17,7 @@ start() { # name, command... — starts it in this shell (so it can be stopped) 
   for _ in $(seq 100); do grep -q listening "$T/$name.out" 2>/dev/null && break; sleep 0.05; done
   ADDR=$(sed -n 's|listening on http://||p' "$T/$name.out")
 }
-stop_all() { [ ${#PIDS[@]} -eq 0 ] || { kill "${PIDS[@]}" 2>/dev/null; wait "${PIDS[@]}" 2>/dev/null; PIDS=(); }; true; }
+stop_all() { [ ${#PIDS[@]} -eq 0 ] || { kill "${PIDS[@]}" 2>/dev/null || true; wait "${PIDS[@]}" 2>/dev/null || true; PIDS=(); }; }
 trap 'stop_all; rm -rf "$T"' EXIT
 "$BIN"/examples/bench_bodies "$T/bodies" 1000 50 >/dev/null
 
