@@ -50,3 +50,11 @@ pub use orient_wire::shm::ServiceNames;
 pub use sink::ShmSink;
 pub use stats::{ShmHooks, ShmStats, UNKNOWN_STREAM};
 pub use worker::{PendingShm, ShmHandle, prepare};
+
+// The daemon keeps these in its shared state and moves them between threads.
+const _: () = {
+    const fn send_sync<T: Send + Sync>() {}
+    send_sync::<ShmHandle>();
+    send_sync::<PendingShm>();
+    send_sync::<ShmSink>();
+};
