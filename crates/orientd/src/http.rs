@@ -237,23 +237,14 @@ fn parse_object<T: serde::de::DeserializeOwned>(
     parse_json(bytes)
 }
 
-fn check_len(n: usize, st: &AppState) -> Result<(), ApiError> {
-    let max = st.engine.config().max_batch;
-    if n > max {
-        return Err(ApiError::TooLarge(format!(
-            "{n} samples in one batch exceed the limit of {max}"
-        )));
-    }
-    Ok(())
-}
-
-fn samples_from_json(samples: Vec<Sample>, st: &AppState) -> Result<Vec<Sample>, ApiError> {
-    check_len(samples.len(), st)?;
+/// A batch's samples as read; its length is the engine's to judge (an
+/// oversized batch is rejected there with 413 and counted on its stream, as
+/// over shared memory).
+fn samples_from_json(samples: Vec<Sample>, _st: &AppState) -> Result<Vec<Sample>, ApiError> {
     Ok(samples)
 }
 
-fn samples_from_pb(b: &pb::SampleBatch, st: &AppState) -> Result<Vec<Sample>, ApiError> {
-    check_len(b.t_ns.len(), st)?;
+fn samples_from_pb(b: &pb::SampleBatch, _st: &AppState) -> Result<Vec<Sample>, ApiError> {
     let v = orient_wire::samples_from_pb(b).map_err(|e| ApiError::BadRequest(e.to_string()))?;
     Ok(v.into_iter()
         .map(|(t_ns, gyro)| Sample { t_ns, gyro })
@@ -451,6 +442,9 @@ async fn post_multi(
     let total: usize = batches
         .iter()
         .map(|(_, s)| s.as_ref().map_or(0, Vec::len))
+        // A batch over the limit fails on its own (the engine rejects it);
+        // the request-wide limit counts the batches that could be applied.
+        .filter(|&n| n <= st.engine.config().max_batch)
         .sum();
     if total > st.engine.config().max_batch {
         return Err(ApiError::TooLarge(format!(

@@ -1,0 +1,163 @@
+//! The ingestion conformance table (`orient_shm::conformance`, the same cases
+//! `crates/orient-shm/tests/conformance.rs` runs over shared memory) over
+//! HTTP through the real router: each batch's status, `accepted` and problem
+//! `index`; each stream's counters; and its final attitude against a
+//! reference engine fed only the accepted batches. One suite, two transports.
+
+mod common;
+
+use common::{Daemon, PB, check_problem_doc};
+use orient_engine::{Engine, EngineConfig, GyroFrame, Integrator, RawStreamConfig, StreamId};
+use orient_shm::conformance::{Expect, Reason, Target, UNKNOWN_ID, cases};
+use serde_json::{Map, Value, json};
+
+/// The PUT body of a case's raw configuration (only the fields it sets).
+fn config_json(c: &RawStreamConfig) -> Value {
+    let mut m = Map::new();
+    if let Some(q) = c.initial_attitude {
+        m.insert("initial_attitude".into(), json!(q));
+    }
+    if let Some(f) = c.gyro_frame {
+        m.insert(
+            "gyro_frame".into(),
+            json!(if f == GyroFrame::World {
+                "world"
+            } else {
+                "body"
+            }),
+        );
+    }
+    if let Some(i) = c.integrator {
+        let name = match i {
+            Integrator::Euler => "euler",
+            Integrator::Exp => "exp",
+            _ => "coning",
+        };
+        m.insert("integrator".into(), json!(name));
+    }
+    for (k, v) in [
+        ("max_rate", c.max_rate),
+        ("max_gap_s", c.max_gap_s),
+        ("history_s", c.history_s),
+    ] {
+        if let Some(v) = v {
+            m.insert(k.into(), json!(v));
+        }
+    }
+    if let Some(b) = c.body {
+        let mut bm = Map::new();
+        if let Some(x) = b.mass {
+            bm.insert("mass".into(), json!(x));
+        }
+        if let Some(x) = b.point {
+            bm.insert("point".into(), json!(x));
+        }
+        if let Some(x) = b.point_velocity {
+            bm.insert("point_velocity".into(), json!(x));
+        }
+        m.insert("body".into(), Value::Object(bm));
+    }
+    Value::Object(m)
+}
+
+#[tokio::test]
+async fn conformance_cases_over_http() {
+    let d = Daemon::new();
+    let mut unknown_total = 0;
+    for case in cases() {
+        let desc = d.put(case.name, &config_json(&case.config)).await;
+        assert_eq!(desc["id"], case.name);
+        let reference = Engine::new(EngineConfig::default(), vec![]);
+        reference
+            .put(&StreamId::parse(case.name).unwrap(), &case.config)
+            .unwrap();
+        for (i, b) in case.batches.iter().enumerate() {
+            let at = format!("{} batch {i}", case.name);
+            let id = match b.target {
+                Target::Stream => case.name,
+                Target::Unknown => UNKNOWN_ID,
+            };
+            let r = if b.needs_binary() {
+                let t: Vec<u64> = b.samples.iter().map(|s| s.t_ns).collect();
+                let g: Vec<f64> = b.samples.iter().flat_map(|s| s.gyro).collect();
+                d.post_pb(id, t, g).await
+            } else {
+                let v: Vec<(u64, [f64; 3])> = b.samples.iter().map(|s| (s.t_ns, s.gyro)).collect();
+                d.post(id, &v).await
+            };
+            match b.expect {
+                Expect::Accepted => {
+                    assert_eq!(r.status.as_u16(), 200, "{at}: {}", r.text());
+                    let v = r.json();
+                    assert_eq!(v["accepted"], b.samples.len() as u64, "{at}");
+                    if let Some(last) = b.samples.last() {
+                        assert_eq!(v["t_ns"], last.t_ns, "{at}");
+                    }
+                    reference
+                        .ingest(case.name, &b.samples)
+                        .expect("reference accepts");
+                }
+                Expect::Rejected { reason, index } => {
+                    assert_eq!(
+                        r.status.as_u16(),
+                        reason.http_status(),
+                        "{at}: {}",
+                        r.text()
+                    );
+                    let p = check_problem_doc(&r);
+                    assert_eq!(p["index"].as_u64(), index.map(|i| i as u64), "{at}: {p}");
+                    if reason == Reason::UnknownStream {
+                        unknown_total += b.samples.len().max(1) as u64;
+                    }
+                }
+            }
+        }
+        let want = case.expected_counters();
+        let got = d.describe(case.name).await;
+        assert_eq!(got["counters"]["accepted"], want.accepted, "{}", case.name);
+        for (label, n) in got["counters"]["rejected"].as_object().unwrap() {
+            let expected = want
+                .rejected
+                .iter()
+                .find(|(l, _)| l == label)
+                .map_or(0, |&(_, n)| n);
+            assert_eq!(
+                n.as_u64(),
+                Some(expected),
+                "{}: rejected {label}",
+                case.name
+            );
+        }
+        // Exactly the reference's state: rejected batches changed nothing.
+        let r = reference.attitude(case.name).unwrap();
+        let a = d.attitude(case.name).await;
+        assert_eq!(
+            a["quaternion"],
+            json!(orient_core::quat::to_xyzw(&r.attitude)),
+            "{}",
+            case.name
+        );
+        assert_eq!(a["samples"], r.samples, "{}", case.name);
+        assert_eq!(a["t_ns"], json!(r.t_ns), "{}", case.name);
+        assert_eq!(
+            got["counters"]["gaps"],
+            reference.view(case.name).unwrap().counters.gaps,
+            "{}",
+            case.name
+        );
+    }
+    assert!(unknown_total > 0, "the table exercises unknown streams");
+    let metrics = d.get("/metrics").await.text();
+    let line = metrics
+        .lines()
+        .find(|l| {
+            l.starts_with("orientd_samples_rejected_total")
+                && l.contains("reason=\"unknown_stream\"")
+        })
+        .unwrap_or_else(|| panic!("no unknown_stream counter in\n{metrics}"));
+    assert!(
+        line.ends_with(&format!(" {unknown_total}")),
+        "{line} vs {unknown_total}"
+    );
+    let _ = PB;
+}
