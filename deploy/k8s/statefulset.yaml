@@ -2,8 +2,8 @@
 # Image: built from deploy/docker/Dockerfile (push it and set `image` below).
 # Sizing (deploy/README.md "Sizing"): memory ~ streams x (500 B + history_s x
 # rate_hz x 64 B). The request below holds 1,000 streams at 100 Hz with the
-# default 10 s history (~65 MB of state) with headroom; the CPU figures are
-# placeholders to be taken from BENCHMARKS.md once it exists.
+# default 10 s history (~65 MB of state) with headroom; the CPU request is
+# sized from BENCHMARKS.md (soak: 0.14 core per 1,000 requests/s of 10-sample batches).
 apiVersion: apps/v1
 kind: StatefulSet
 metadata:
@@ -61,7 +61,7 @@ spec:
             failureThreshold: 3
           resources:
             requests:
-              cpu: 500m # placeholder: to be taken from BENCHMARKS.md
+              cpu: 1500m # 1,000 streams x 100 Hz in 10-sample batches: ~10k req/s, ~1.4 cores (BENCHMARKS.md soak)
               memory: 256Mi
             limits:
               memory: 1Gi

@@ -59,7 +59,7 @@ spec:
             failureThreshold: 3
           resources:
             requests:
-              cpu: 500m # placeholder: to be taken from BENCHMARKS.md
+              cpu: 1500m # 1,000 streams x 100 Hz in 10-sample batches: ~10k req/s, ~1.4 cores (BENCHMARKS.md soak)
               memory: 256Mi
             limits:
               memory: 1Gi
