@@ -12,13 +12,15 @@ use crate::motion::{Motion, Replay};
 
 /// How sample batches reach the daemon.
 ///
-/// Only `http` exists today; shared memory (iceoryx2) is being built elsewhere and
-/// will be a second variant here and in [`crate::transport::Transport`].
+/// Control requests (create, read, metrics) always use HTTP.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TransportKind {
     /// `POST /v1/streams/{id}/samples`, one keep-alive connection per sender task.
     Http,
+    /// iceoryx2 shared memory (proto/shm.md): batches published on
+    /// `{prefix}/v1/gyro`, outcomes from `{prefix}/v1/gyro/results`.
+    Shm,
 }
 
 /// Body encoding of sample batches on HTTP.
@@ -105,6 +107,21 @@ pub struct Args {
     /// Body encoding of sample batches on HTTP.
     #[arg(long, value_enum, default_value = "json")]
     pub encoding: Encoding,
+
+    /// Shared memory: the daemon's service-name prefix (its --shm-prefix).
+    /// Also read from ORIENTD_SHM_PREFIX.
+    #[arg(long, env = "ORIENTD_SHM_PREFIX", default_value = "orientd")]
+    pub shm_prefix: String,
+
+    /// Shared memory: iceoryx2 root path (config global.root-path), when the
+    /// daemon does not use iceoryx2's default. Also read from IOX2_ROOT.
+    #[arg(long, env = "IOX2_ROOT", value_name = "DIR")]
+    pub iox_root: Option<PathBuf>,
+
+    /// Shared memory: iceoryx2 file prefix (config global.prefix), when the
+    /// daemon does not use iceoryx2's default. Also read from IOX2_PREFIX.
+    #[arg(long, env = "IOX2_PREFIX")]
+    pub iox_prefix: Option<String>,
 
     /// Number of simulated streams (N).
     #[arg(long, default_value_t = 10)]
@@ -266,6 +283,8 @@ pub struct Config {
     pub transport: TransportKind,
     /// Body encoding.
     pub encoding: Encoding,
+    /// Where the daemon's shared-memory services are (`--transport shm`).
+    pub shm: crate::shm::ShmSettings,
     /// N.
     pub streams: usize,
     /// R, Hz (> 0).
@@ -367,6 +386,9 @@ impl Args {
                 format!("must be 1 ..= {}", orient_wire::MAX_BATCH_SAMPLES),
             ));
         }
+        if self.shm_prefix.is_empty() {
+            return Err(invalid("--shm-prefix", "must not be empty"));
+        }
         if self.connections == 0 {
             return Err(invalid("--connections", "must be at least 1"));
         }
@@ -455,6 +477,11 @@ impl Args {
             token: self.token.clone().filter(|t| !t.is_empty()),
             transport: self.transport,
             encoding: self.encoding,
+            shm: crate::shm::ShmSettings {
+                prefix: self.shm_prefix.clone(),
+                iox_root: self.iox_root.clone().filter(|p| !p.as_os_str().is_empty()),
+                iox_prefix: self.iox_prefix.clone().filter(|p| !p.is_empty()),
+            },
             streams: self.streams,
             rate_hz: self.rate_hz,
             batch: self.batch,

@@ -14,8 +14,10 @@
 //! the end every stream's attitude and counters are read and compared with the
 //! harness's ledger, `/metrics` is scraped again, and a [`Report`] is built.
 //!
-//! Transports: sample batches go through [`transport::Transport`] (HTTP today;
-//! the shared-memory variant is being built separately and slots in there).
+//! Transports: sample batches go through [`transport::Transport`]: HTTP, or
+//! shared memory (`--transport shm`, [`shm`]), where batches are published on
+//! the daemon's iceoryx2 gyro service, outcomes come from its results service,
+//! and freshness is measured by attitude subscribers instead of GET polls.
 //! Control requests (create, read, metrics) are always HTTP.
 
 pub mod config;
@@ -23,6 +25,7 @@ pub mod motion;
 pub mod plot;
 pub mod report;
 pub mod scrape;
+pub mod shm;
 pub mod stats;
 pub mod transport;
 pub mod verify;
@@ -208,7 +211,49 @@ pub async fn run(config: Config) -> Result<Report, LoadError> {
         Err(_) => None,
     };
 
-    let ledgers = create_streams(&config, &control).await?;
+    let shm_on = config.transport == config::TransportKind::Shm;
+    // The shm client's private beacon stream (see `shm`), created before the
+    // fleet so that it is among the daemon's first attitude services.
+    let beacon_id = format!("{}shm-beacon", config.stream_prefix);
+    let beacon = if shm_on {
+        let (d, _) = control
+            .put_stream(&beacon_id, &StreamConfigRequest::default())
+            .await
+            .map_err(|f| LoadError::CreateStream {
+                id: beacon_id.clone(),
+                status: f.status,
+                detail: f.detail,
+            })?;
+        Some(d.shm_key)
+    } else {
+        None
+    };
+    let (ledgers, keys) = create_streams(&config, &control).await?;
+    let shm_client = match beacon {
+        Some(b) => {
+            let map = ledgers
+                .iter()
+                .zip(&keys)
+                .map(|((_, l), &k)| (l.id.clone(), k))
+                .collect();
+            let s = config.shm.clone();
+            let (batch, timeout) = (config.batch, config.timeout);
+            let c = tokio::task::spawn_blocking(move || {
+                shm::ShmClient::start(&s, map, b, batch, timeout)
+            })
+            .await
+            .map_err(|e| LoadError::Daemon {
+                what: "starting the shm client".into(),
+                detail: e.to_string(),
+            })?
+            .map_err(|detail| LoadError::Daemon {
+                what: "shared memory".into(),
+                detail,
+            })?;
+            Some(Arc::new(c))
+        }
+        None => None,
+    };
 
     // Freshness: watch `freshness_streams` streams spread over the fleet.
     let n = config.streams;
@@ -225,10 +270,35 @@ pub async fn run(config: Config) -> Result<Report, LoadError> {
     let start = Instant::now();
 
     let mut readers = JoinSet::new();
-    for &i in &watched {
-        let c = Control::dedicated(&config)?;
-        let id = ledgers[i].1.id.clone();
-        readers.spawn(reader(i, id, c, shared.clone(), config.poll_interval));
+    if shm_on {
+        if !watched.is_empty() {
+            // A stream's attitude service appears with its first update:
+            // cause one (a no-op body patch) so the readers can subscribe now.
+            for &i in &watched {
+                control
+                    .touch_body(&ledgers[i].1.id)
+                    .await
+                    .map_err(|f| control_error(&config, "PATCH /v1/streams/{id}/body", f))?;
+            }
+            let w: Vec<shm::Watched> = watched
+                .iter()
+                .map(|&index| shm::Watched {
+                    index,
+                    shm_key: keys[index],
+                })
+                .collect();
+            let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
+            let (s, sh) = (config.shm.clone(), shared.clone());
+            readers.spawn_blocking(move || shm_reader(s, w, sh, ready_tx));
+            // Subscribed before the first batch, so no update is missed.
+            let _ = ready_rx.await;
+        }
+    } else {
+        for &i in &watched {
+            let c = Control::dedicated(&config)?;
+            let id = ledgers[i].1.id.clone();
+            readers.spawn(reader(i, id, c, shared.clone(), config.poll_interval));
+        }
     }
     let progress = progress_task(&config, shared.clone(), start);
 
@@ -247,7 +317,7 @@ pub async fn run(config: Config) -> Result<Report, LoadError> {
     }
     let mut senders = JoinSet::new();
     for slots in groups {
-        let t = Transport::new(&config)?;
+        let t = Transport::new(&config, shm_client.as_ref())?;
         senders.spawn(sender(
             slots,
             t,
@@ -277,6 +347,16 @@ pub async fn run(config: Config) -> Result<Report, LoadError> {
     }
     let elapsed = start.elapsed();
     let cpu1 = CpuSample::now();
+    let mut beacon_counts = (0, 0);
+    if let Some(c) = shm_client {
+        // Every sender is done, so nothing is in flight: the thread ends soon.
+        beacon_counts = tokio::task::spawn_blocking(move || {
+            c.shutdown();
+            c.beacon_accepted()
+        })
+        .await
+        .unwrap_or_default();
+    }
 
     // Let the readers see the last batches (at most 2 s), then stop them.
     let drain_until = Instant::now() + Duration::from_secs(2);
@@ -335,14 +415,23 @@ pub async fn run(config: Config) -> Result<Report, LoadError> {
             let _ = control.delete_stream(&l.id).await;
         }
     }
+    if beacon.is_some() {
+        let _ = control.delete_stream(&beacon_id).await;
+    }
 
     let sent: u64 = ledgers.iter().map(|(_, l)| l.sent).sum();
     let accepted: u64 = ledgers.iter().map(|(_, l)| l.accepted).sum();
     let rejected: u64 = ledgers.iter().map(|(_, l)| l.rejected).sum();
     let daemon = match (&metrics_before, &metrics_after) {
-        (Some(b), Some(a)) => Some(scrape::figures(b, a)),
+        (Some(b), Some(a)) => Some(scrape::figures_for(b, a, transport_name(&config))),
         _ => None,
     };
+    // The shm beacon's samples are the harness's own, not the run's.
+    let daemon = daemon.map(|mut d| {
+        d.batches_accepted -= beacon_counts.0 as f64;
+        d.samples_accepted -= beacon_counts.1 as f64;
+        d
+    });
     let mut run_failures = Vec::new();
     if sent != accepted + rejected {
         run_failures.push(format!(
@@ -425,6 +514,13 @@ fn target(config: &Config) -> Option<f64> {
     }
 }
 
+fn transport_name(c: &Config) -> &'static str {
+    match c.transport {
+        config::TransportKind::Http => "http",
+        config::TransportKind::Shm => "shm",
+    }
+}
+
 fn integrator_name(i: Integrator) -> String {
     match i {
         Integrator::Euler => "euler",
@@ -437,7 +533,7 @@ fn integrator_name(i: Integrator) -> String {
 fn run_config(c: &Config) -> report::RunConfig {
     report::RunConfig {
         url: c.url.clone(),
-        transport: "http".into(),
+        transport: transport_name(c).into(),
         encoding: match c.encoding {
             config::Encoding::Json => "json",
             config::Encoding::Protobuf => "protobuf",
@@ -478,12 +574,14 @@ fn needed_max_rate(motion: &Motion) -> Option<f64> {
     (peak * 1.5 > 100.0).then_some(peak * 1.5)
 }
 
+/// Creates the fleet: each stream's `max_rate` and ledger, and its `shm_key`.
 async fn create_streams(
     config: &Config,
     control: &Control,
-) -> Result<Vec<(f64, Ledger)>, LoadError> {
+) -> Result<(Vec<(f64, Ledger)>, Vec<u64>), LoadError> {
     let max_rate = needed_max_rate(&config.motion);
     let mut out = Vec::with_capacity(config.streams);
+    let mut keys = Vec::with_capacity(config.streams);
     for i in 0..config.streams {
         let id = format!("{}{i}", config.stream_prefix);
         let motion = StreamMotion::new(
@@ -516,9 +614,10 @@ async fn create_streams(
                 },
             })?;
         let mr = desc.config.max_rate;
+        keys.push(desc.shm_key);
         out.push((mr, Ledger::new(&desc, created, motion, config.integrator)));
     }
-    Ok(out)
+    Ok((out, keys))
 }
 
 /// A deliberately invalid copy of `batch`, and the status it must get: a repeated
@@ -826,6 +925,46 @@ async fn reader(
         }
     }
     (stats, errors)
+}
+
+/// Freshness over shared memory (a blocking thread, see [`shm::freshness`]):
+/// for each batch that has become visible in a received attitude, the time
+/// from its publish to the attitude's arrival.
+fn shm_reader(
+    settings: shm::ShmSettings,
+    watched: Vec<shm::Watched>,
+    shared: Arc<Shared>,
+    ready: tokio::sync::oneshot::Sender<()>,
+) -> (TaskStats, u64) {
+    let mut stats = TaskStats::default();
+    let r = shm::freshness(
+        &settings,
+        &watched,
+        || {
+            let _ = ready.send(());
+        },
+        || shared.readers_stop.load(Ordering::Relaxed),
+        |index, samples, now| {
+            if let Some(q) = &shared.watch[index]
+                && let Ok(mut q) = q.lock()
+            {
+                while let Some(p) = q.front() {
+                    if p.cum > samples {
+                        break;
+                    }
+                    stats::record(&mut stats.freshness, now.saturating_duration_since(p.sent));
+                    q.pop_front();
+                }
+            }
+        },
+    );
+    match r {
+        Ok(errors) => (stats, errors),
+        Err(e) => {
+            eprintln!("orient-load: shm freshness reader: {e}");
+            (stats, 1)
+        }
+    }
 }
 
 /// The live progress bar (stderr), when enabled; updated by a background task.

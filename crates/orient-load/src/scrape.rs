@@ -66,15 +66,21 @@ fn label<'a>(key: &'a str, name: &str) -> Option<&'a str> {
     Some(&key[start..end])
 }
 
-/// Reduces two scrapes to the run's figures.
+/// Reduces two scrapes to the run's figures (HTTP transport).
 pub fn figures(before: &Scrape, after: &Scrape) -> DaemonFigures {
+    figures_for(before, after, "http")
+}
+
+/// Reduces two scrapes to the run's figures, counting samples and batches of
+/// `transport` (`"http"` or `"shm"`; series without the label count for either).
+pub fn figures_for(before: &Scrape, after: &Scrape, transport: &str) -> DaemonFigures {
     let delta =
         |k: &str| after.get(k).copied().unwrap_or(0.0) - before.get(k).copied().unwrap_or(0.0);
     let mut f = DaemonFigures::default();
     for (k, v) in after {
         let d = v - before.get(k).copied().unwrap_or(0.0);
         let name = k.split('{').next().unwrap_or(k);
-        let http = label(k, "transport").is_none_or(|t| t == "http");
+        let http = label(k, "transport").is_none_or(|t| t == transport);
         match name {
             "orientd_samples_accepted_total" if http => f.samples_accepted += d,
             "orientd_batches_accepted_total" if http => f.batches_accepted += d,

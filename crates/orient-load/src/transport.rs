@@ -1,13 +1,9 @@
-//! Talking to the daemon: [`Transport`] sends sample batches (HTTP today, shared
-//! memory to come), [`Control`] does everything else over HTTP (health, stream
-//! create/delete, attitude reads, `/metrics`).
+//! Talking to the daemon: [`Transport`] sends sample batches (HTTP, or shared
+//! memory through [`crate::shm::ShmClient`]), [`Control`] does everything else
+//! over HTTP (health, stream create/delete, attitude reads, `/metrics`).
 //!
-//! Adding shared memory: give [`Transport`] a `Shm` variant whose
-//! `send_batch` publishes on the stream's iceoryx2 service (keyed by the
-//! `shm_key` of the stream's description, which [`Control::put_stream`] returns)
-//! and maps the daemon's rejection events to [`BatchOutcome::Rejected`]; the
-//! sender loop, bookkeeping, freshness readers and verification need no change,
-//! since they only see [`BatchOutcome`].
+//! The sender loop, bookkeeping and verification only see [`BatchOutcome`]; an
+//! shm result's status is mapped to the HTTP status it stands for (409, 422, …).
 
 use std::time::Duration;
 
@@ -66,13 +62,24 @@ pub fn reason(status: u16) -> &'static str {
 pub enum Transport {
     /// `POST /v1/streams/{id}/samples` over one keep-alive HTTP/1.1 connection.
     Http(HttpTransport),
+    /// Shared memory: one client thread shared by all sender tasks.
+    Shm(std::sync::Arc<crate::shm::ShmClient>),
 }
 
 impl Transport {
     /// The transport `config` asks for, with its own connection.
-    pub fn new(config: &Config) -> Result<Self, LoadError> {
-        match config.transport {
-            crate::config::TransportKind::Http => Ok(Self::Http(HttpTransport::new(config)?)),
+    /// `shm`: the shared client, required for `--transport shm`.
+    pub fn new(
+        config: &Config,
+        shm: Option<&std::sync::Arc<crate::shm::ShmClient>>,
+    ) -> Result<Self, LoadError> {
+        match (config.transport, shm) {
+            (crate::config::TransportKind::Http, _) => Ok(Self::Http(HttpTransport::new(config)?)),
+            (crate::config::TransportKind::Shm, Some(c)) => Ok(Self::Shm(c.clone())),
+            (crate::config::TransportKind::Shm, None) => Err(LoadError::Daemon {
+                what: "--transport shm".into(),
+                detail: "no shared-memory client".into(),
+            }),
         }
     }
 
@@ -80,6 +87,7 @@ impl Transport {
     pub async fn send_batch(&self, id: &str, batch: &[Sample]) -> BatchOutcome {
         match self {
             Self::Http(h) => h.send_batch(id, batch).await,
+            Self::Shm(c) => c.send_batch(id, batch).await,
         }
     }
 }
@@ -337,6 +345,29 @@ impl Control {
             detail: format!("unreadable stream description: {e}"),
         })?;
         Ok((d, status == StatusCode::CREATED))
+    }
+
+    /// `PATCH /v1/streams/{id}/body` with `{}`: changes nothing, but is an
+    /// update, so the daemon publishes the stream's attitude on shared memory
+    /// (which creates the stream's attitude service before its first sample).
+    pub async fn touch_body(&self, id: &str) -> Result<(), HttpFailure> {
+        let r = self
+            .client
+            .patch(format!("{}/v1/streams/{id}/body", self.url))
+            .json(&serde_json::json!({}))
+            .send()
+            .await
+            .map_err(|e| HttpFailure::transport(&e))?;
+        if r.status().is_success() {
+            Ok(())
+        } else {
+            let status = r.status().as_u16();
+            let b = r.bytes().await.unwrap_or_default();
+            Err(HttpFailure {
+                status,
+                detail: problem_detail(&b),
+            })
+        }
     }
 
     /// `DELETE /v1/streams/{id}`.

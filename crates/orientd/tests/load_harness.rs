@@ -2,8 +2,9 @@
 //! the real `orientd` binary: short runs whose JSON report must be consistent and
 //! whose correctness check must pass, and deliberately wrong expectations (a
 //! skewed truth, an integrator mismatch) and refused access that must fail.
-//! Each test starts its own daemon (`--durability none --no-shm`, its own data
-//! dir, 127.0.0.1:0). No test asserts a speed.
+//! Each test starts its own daemon (`--durability none`, its own data dir,
+//! 127.0.0.1:0; `--no-shm`, or for the shared-memory runs a per-test
+//! `--shm-prefix`) and stops it with SIGTERM. No test asserts a speed.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -16,18 +17,35 @@ use serde_json::Value;
 struct Daemon {
     child: Child,
     url: String,
+    /// The `--shm-prefix` when shared memory is on.
+    shm_prefix: Option<String>,
     _dir: tempfile::TempDir,
 }
 
 impl Daemon {
     fn start(extra: &[&str]) -> Daemon {
+        Self::start_with(None, extra)
+    }
+
+    /// A daemon with shared memory on, under a prefix no other test (or
+    /// process) uses. The daemon has no iceoryx2 root/prefix flags, so the
+    /// service prefix is what isolates the tests (proto/shm.md).
+    fn start_shm(tag: &str, extra: &[&str]) -> Daemon {
+        let prefix = format!("orient-load-test-{}-{tag}", std::process::id());
+        Self::start_with(Some(prefix), extra)
+    }
+
+    fn start_with(shm_prefix: Option<String>, extra: &[&str]) -> Daemon {
         let dir = tempfile::tempdir().expect("tempdir");
         let log = std::fs::File::create(dir.path().join("orientd.log")).expect("log");
         let mut child = Command::new(env!("CARGO_BIN_EXE_orientd"))
+            .args(match &shm_prefix {
+                None => vec!["--no-shm".to_string()],
+                Some(p) => vec!["--shm-prefix".to_string(), p.clone()],
+            })
             .args([
                 "--listen",
                 "127.0.0.1:0",
-                "--no-shm",
                 "--durability",
                 "none",
                 "--log",
@@ -52,13 +70,26 @@ impl Daemon {
         Daemon {
             child,
             url: addr,
+            shm_prefix,
             _dir: dir,
         }
     }
 }
 
 impl Drop for Daemon {
+    /// SIGTERM (graceful: the daemon closes its shared-memory services), and
+    /// SIGKILL only if it has not exited after 10 s.
     fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        while std::time::Instant::now() < deadline {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
@@ -81,6 +112,14 @@ async fn harness(d: &Daemon, args: &[&str]) -> (Result<Report, LoadError>, Optio
     .map(|s| s.to_string())
     .collect();
     v.push(json.display().to_string());
+    if let Some(p) = &d.shm_prefix {
+        v.extend([
+            "--transport".into(),
+            "shm".into(),
+            "--shm-prefix".into(),
+            p.clone(),
+        ]);
+    }
     v.extend(args.iter().map(|s| s.to_string()));
     let config = Args::try_parse_from(&v)
         .expect("args")
@@ -444,4 +483,97 @@ async fn a_stream_the_daemon_refuses_is_a_create_error() {
         Err(e @ LoadError::CreateStream { status: 400, .. }) => assert_eq!(e.exit_code(), 5),
         other => panic!("{other:?}"),
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn coning_fleet_over_shared_memory_passes_with_consistent_figures() {
+    let d = Daemon::start_shm("coning", &[]);
+    let (r, j) = harness(
+        &d,
+        &[
+            "--streams",
+            "5",
+            "--rate-hz",
+            "100",
+            "--batch",
+            "10",
+            "--duration-s",
+            "1.5",
+            "--pace",
+            "2000",
+            "--connections",
+            "3",
+            "--freshness-streams",
+            "2",
+        ],
+    )
+    .await;
+    let r = r.expect("run");
+    let j = j.expect("json");
+    check_consistent(&r, &j);
+    assert!(r.passed(), "{}", r.table());
+    assert_eq!(j["config"]["transport"], "shm");
+    assert!(
+        r.samples.accepted > 0 && r.samples.rejected == 0,
+        "{}",
+        r.table()
+    );
+    // Freshness came from shm attitude subscribers, not HTTP polls.
+    assert!(r.freshness_us.count > 0, "{}", r.table());
+    assert_eq!(r.reader_errors, 0);
+    // No sample went over HTTP.
+    let d = r.daemon.as_ref().expect("/metrics");
+    assert!(
+        !d.deltas
+            .keys()
+            .any(|k| k.starts_with("orientd_samples_accepted_total") && k.contains("\"http\"")),
+        "{:?}",
+        d.deltas
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn shared_memory_with_invalid_batches_counts_rejections() {
+    let d = Daemon::start_shm("invalid", &[]);
+    let (r, j) = harness(
+        &d,
+        &[
+            "--pace",
+            "max",
+            "--streams",
+            "4",
+            "--samples",
+            "300",
+            "--batch",
+            "7",
+            "--motion",
+            "ramp",
+            "--integrator",
+            "exp",
+            "--inject-invalid-every",
+            "3",
+            "--freshness-streams",
+            "1",
+        ],
+    )
+    .await;
+    let r = r.expect("run");
+    check_consistent(&r, &j.expect("json"));
+    assert!(r.passed(), "{}", r.table());
+    assert_eq!(r.samples.accepted, 4 * 300);
+    assert!(r.samples.rejected > 0);
+    assert_eq!(r.samples.rejected, r.samples.rejected_expected);
+    for reason in ["409 out_of_order", "422 unprocessable"] {
+        assert!(
+            r.rejected_by_reason.contains_key(reason),
+            "{reason}: {:?}",
+            r.rejected_by_reason
+        );
+    }
+    // The daemon counted the same rejections on its shm transport.
+    let m = r.daemon.as_ref().expect("/metrics");
+    assert_eq!(
+        m.samples_rejected_by_reason.values().sum::<f64>(),
+        r.samples.rejected as f64
+    );
 }

@@ -1,0 +1,574 @@
+//! The shared-memory sample transport (`--transport shm`, proto/shm.md): gyro
+//! batches are published on `{prefix}/v1/gyro`, outcomes read from
+//! `{prefix}/v1/gyro/results`, and freshness measured by attitude subscribers.
+//!
+//! iceoryx2 `ipc` ports are `!Send`, so they live on their own threads:
+//! [`ShmClient`] owns one thread that publishes and collects results; the
+//! async senders hand it batches through a channel and get each outcome back
+//! on a oneshot. [`freshness`] runs on a blocking thread of its own.
+//!
+//! Waking without polling: the daemon publishes results without an event, but
+//! it publishes every batch's result *before* it notifies the attitude events
+//! of the batches it just applied (one pass: drain, results, then attitudes).
+//! So after each round of batches the client thread publishes one tiny valid
+//! batch to a private *beacon* stream and sleeps on the beacon's attitude
+//! listener: when it wakes, the results of every batch published before the
+//! beacon are already in the results subscriber. Waits have a timeout (wake-ups
+//! are hints; results are drained after every wake-up, timeout or not).
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use orient_wire::Sample;
+use orient_wire::json::IngestResponse;
+use orient_wire::shm::{
+    Attitude, GyroBatchHeader, GyroSample, IngestResult, STATUS_ACCEPTED, STATUS_MALFORMED,
+    STATUS_NON_FINITE, STATUS_OUT_OF_ORDER, STATUS_RATE_LIMIT, STATUS_TOO_LARGE,
+    STATUS_UNKNOWN_STREAM, ServiceNames,
+};
+
+use crate::transport::BatchOutcome;
+
+/// Where the daemon's services are (its `--shm-prefix`, and the iceoryx2
+/// root path and file prefix, when not iceoryx2's defaults).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShmSettings {
+    /// Service-name prefix (`orientd` by default).
+    pub prefix: String,
+    /// iceoryx2 `global.root-path` (default: iceoryx2's, `/tmp/iceoryx2/`).
+    pub iox_root: Option<PathBuf>,
+    /// iceoryx2 `global.prefix` (default: iceoryx2's, `iox2_`).
+    pub iox_prefix: Option<String>,
+}
+
+/// How long to wait for the daemon's services to appear.
+const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+/// Fallback wait when no wake-up comes (wake-ups are hints).
+const WAIT: Duration = Duration::from_millis(100);
+/// Retry delay for an undelivered batch (`send() = 0`), as proto/shm.md suggests.
+const RETRY: Duration = Duration::from_millis(10);
+
+type Res<T> = Result<T, String>;
+
+fn iox_config(s: &ShmSettings) -> Res<iceoryx2::config::Config> {
+    let mut c = iceoryx2::config::Config::global_config().clone();
+    if let Some(root) = &s.iox_root {
+        let mut r = root.display().to_string();
+        if !r.ends_with('/') {
+            r.push('/');
+        }
+        c.global.set_root_path(
+            &iceoryx2::prelude::Path::new(r.as_bytes())
+                .map_err(|e| format!("--iox-root {r:?}: {e:?}"))?,
+        );
+    }
+    if let Some(p) = &s.iox_prefix {
+        c.global.prefix =
+            FileName::new(p.as_bytes()).map_err(|e| format!("--iox-prefix {p:?}: {e:?}"))?;
+    }
+    Ok(c)
+}
+
+fn node(s: &ShmSettings, name: &str) -> Res<Node<ipc::Service>> {
+    NodeBuilder::new()
+        .name(&NodeName::new(name).map_err(|e| format!("{e:?}"))?)
+        .config(&iox_config(s)?)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| format!("creating an iceoryx2 node: {e:?}"))
+}
+
+fn service_name(n: &str) -> Res<ServiceName> {
+    ServiceName::new(n).map_err(|e| format!("service name {n:?}: {e:?}"))
+}
+
+/// Retries `f` (services appear asynchronously) until `deadline`.
+fn eventually<T, E: std::fmt::Debug>(
+    what: &str,
+    deadline: Instant,
+    mut f: impl FnMut() -> Result<T, E>,
+) -> Res<T> {
+    loop {
+        match f() {
+            Ok(v) => return Ok(v),
+            Err(e) if Instant::now() >= deadline => {
+                return Err(format!(
+                    "opening {what}: {e:?} (is the daemon's shm on, with this --shm-prefix and iceoryx2 root/prefix?)"
+                ));
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(10)),
+        }
+    }
+}
+
+/// The HTTP status a result's `status` corresponds to (proto/shm.md).
+pub fn http_status(status: u32) -> u16 {
+    match status {
+        STATUS_ACCEPTED => 200,
+        STATUS_OUT_OF_ORDER => 409,
+        STATUS_NON_FINITE | STATUS_RATE_LIMIT => 422,
+        STATUS_TOO_LARGE => 413,
+        STATUS_MALFORMED => 400,
+        STATUS_UNKNOWN_STREAM => 404,
+        _ => 500,
+    }
+}
+
+fn outcome(r: &IngestResult) -> BatchOutcome {
+    if r.status == STATUS_ACCEPTED {
+        BatchOutcome::Accepted(IngestResponse {
+            accepted: r.accepted,
+            t_ns: (r.t_ns != 0).then_some(r.t_ns),
+            // Not carried by the result; the harness does not check it.
+            attitude: [0.0, 0.0, 0.0, 1.0],
+        })
+    } else {
+        BatchOutcome::Rejected {
+            status: http_status(r.status),
+            detail: format!("shm status {} (sample index {})", r.status, r.index),
+        }
+    }
+}
+
+struct Cmd {
+    shm_key: u64,
+    samples: Vec<GyroSample>,
+    reply: tokio::sync::oneshot::Sender<BatchOutcome>,
+}
+
+/// The shared-memory client: one thread with the publisher, the results
+/// subscriber and the beacon listener. Cheap to share (`Arc`).
+pub struct ShmClient {
+    beacon_accepted: std::sync::Arc<(AtomicU64, AtomicU64)>,
+    tx: std::sync::Mutex<Option<mpsc::Sender<Cmd>>>,
+    keys: HashMap<String, u64>,
+    thread: std::sync::Mutex<Option<std::thread::JoinHandle<()>>>,
+}
+
+impl std::fmt::Debug for ShmClient {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ShmClient")
+            .field("streams", &self.keys.len())
+            .finish()
+    }
+}
+
+impl ShmClient {
+    /// Starts the client thread and waits until its ports are open.
+    /// `keys`: stream id → `shm_key`; `beacon`: the beacon stream's key (a
+    /// stream the harness created for itself, never sent anything else).
+    pub fn start(
+        settings: &ShmSettings,
+        keys: HashMap<String, u64>,
+        beacon: u64,
+        max_batch: usize,
+        timeout: Duration,
+    ) -> Res<Self> {
+        let (tx, rx) = mpsc::channel();
+        let (ready_tx, ready_rx) = mpsc::channel();
+        let s = settings.clone();
+        let counts = std::sync::Arc::new((AtomicU64::new(0), AtomicU64::new(0)));
+        let c = counts.clone();
+        let thread = std::thread::Builder::new()
+            .name("orient-load-shm".into())
+            .spawn(move || match Ports::open(&s, beacon, max_batch) {
+                Ok(p) => {
+                    let _ = ready_tx.send(Ok(()));
+                    p.run(&rx, timeout, &c);
+                }
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e));
+                }
+            })
+            .map_err(|e| format!("spawning the shm thread: {e}"))?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => Ok(Self {
+                beacon_accepted: counts,
+                tx: std::sync::Mutex::new(Some(tx)),
+                keys,
+                thread: std::sync::Mutex::new(Some(thread)),
+            }),
+            Ok(Err(e)) => {
+                let _ = thread.join();
+                Err(e)
+            }
+            Err(_) => Err("the shm thread died while opening its ports".into()),
+        }
+    }
+
+    /// Publishes one batch for stream `id` and waits for its result.
+    pub async fn send_batch(&self, id: &str, batch: &[Sample]) -> BatchOutcome {
+        let Some(&shm_key) = self.keys.get(id) else {
+            return BatchOutcome::Unknown {
+                error: format!("shm: no shm_key for stream {id:?}"),
+            };
+        };
+        let (reply, rx) = tokio::sync::oneshot::channel();
+        let cmd = Cmd {
+            shm_key,
+            samples: batch
+                .iter()
+                .map(|&(t_ns, gyro)| GyroSample { t_ns, gyro })
+                .collect(),
+            reply,
+        };
+        let sent = match self.tx.lock() {
+            Ok(g) => g.as_ref().is_some_and(|tx| tx.send(cmd).is_ok()),
+            Err(_) => false,
+        };
+        if !sent {
+            return BatchOutcome::Unknown {
+                error: "shm: the client thread has stopped".into(),
+            };
+        }
+        rx.await.unwrap_or_else(|_| BatchOutcome::Unknown {
+            error: "shm: the client thread dropped the batch".into(),
+        })
+    }
+
+    /// Batches and samples of the beacon stream the daemon accepted (so far;
+    /// final after [`Self::shutdown`]): they are in the daemon's `/metrics`
+    /// but not the run's.
+    pub fn beacon_accepted(&self) -> (u64, u64) {
+        (
+            self.beacon_accepted.0.load(Ordering::Relaxed),
+            self.beacon_accepted.1.load(Ordering::Relaxed),
+        )
+    }
+
+    /// Stops the thread (after the batches it holds are answered or timed out).
+    pub fn shutdown(&self) {
+        if let Ok(mut g) = self.tx.lock() {
+            g.take();
+        }
+        if let Some(t) = self.thread.lock().ok().and_then(|mut g| g.take()) {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for ShmClient {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+struct Ports {
+    _node: Node<ipc::Service>,
+    publisher: iceoryx2::port::publisher::Publisher<ipc::Service, [GyroSample], GyroBatchHeader>,
+    notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
+    results: iceoryx2::port::subscriber::Subscriber<ipc::Service, IngestResult, ()>,
+    beacon_listener: iceoryx2::port::listener::Listener<ipc::Service>,
+    beacon: u64,
+    beacon_t: u64,
+}
+
+struct InFlight {
+    shm_key: u64,
+    reply: tokio::sync::oneshot::Sender<BatchOutcome>,
+    deadline: Instant,
+}
+
+/// `batch_seq` of beacon batches: their own range, never matched to a command.
+const BEACON_SEQ: u64 = 1 << 63;
+
+impl Ports {
+    fn open(s: &ShmSettings, beacon: u64, max_batch: usize) -> Res<Self> {
+        let node = node(s, "orient-load")?;
+        let names = ServiceNames::new(&s.prefix);
+        let gyro = service_name(&names.gyro())?;
+        let deadline = Instant::now() + OPEN_TIMEOUT;
+        let service = eventually(&names.gyro(), deadline, || {
+            node.service_builder(&gyro)
+                .publish_subscribe::<[GyroSample]>()
+                .user_header::<GyroBatchHeader>()
+                .open()
+        })?;
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(max_batch.max(1))
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|e| format!("gyro publisher: {e:?}"))?;
+        let notifier = eventually("the gyro event service", deadline, || {
+            node.service_builder(&gyro).event().open()
+        })?
+        .notifier_builder()
+        .create()
+        .map_err(|e| format!("gyro notifier: {e:?}"))?;
+        let results = eventually(&names.results(), deadline, || {
+            node.service_builder(&service_name(&names.results()).expect("valid name"))
+                .publish_subscribe::<IngestResult>()
+                .open()
+        })?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| format!("results subscriber: {e:?}"))?;
+        let mut beacon_t = 0;
+        // The beacon's attitude service appears with its first update, which
+        // we cause ourselves.
+        let _ = send_beacon(&publisher, &notifier, beacon, &mut beacon_t);
+        let att = service_name(&names.attitude(beacon))?;
+        let beacon_listener = eventually("the beacon's attitude event service", deadline, || {
+            node.service_builder(&att).event().open()
+        })?
+        .listener_builder()
+        .create()
+        .map_err(|e| format!("beacon listener: {e:?}"))?;
+        Ok(Self {
+            _node: node,
+            publisher,
+            notifier,
+            results,
+            beacon_listener,
+            beacon,
+            beacon_t,
+        })
+    }
+
+    /// Serves commands until the channel closes.
+    fn run(mut self, rx: &mpsc::Receiver<Cmd>, timeout: Duration, counts: &(AtomicU64, AtomicU64)) {
+        let mut queue: Vec<Cmd> = Vec::new();
+        // Beacon batches delivered whose result has not come yet (the first
+        // one was sent while opening).
+        let mut beacons_out: u64 = 1;
+        let mut closed_at: Option<Instant> = None;
+        let mut inflight: HashMap<u64, InFlight> = HashMap::new();
+        let mut seq: u64 = 0;
+        let mut open = true;
+        loop {
+            if !open && queue.is_empty() && inflight.is_empty() {
+                // Wait a little for the last beacons' results, for the counts.
+                let t = *closed_at.get_or_insert_with(Instant::now);
+                if beacons_out == 0 || t.elapsed() > Duration::from_secs(1) {
+                    break;
+                }
+                let _ = self.beacon_listener.timed_wait(|_| {}, WAIT);
+            }
+            if open && queue.is_empty() && inflight.is_empty() {
+                match rx.recv() {
+                    Ok(c) => queue.push(c),
+                    Err(_) => {
+                        open = false;
+                        continue;
+                    }
+                }
+            }
+            while open {
+                match rx.try_recv() {
+                    Ok(c) => queue.push(c),
+                    Err(mpsc::TryRecvError::Empty) => break,
+                    Err(mpsc::TryRecvError::Disconnected) => open = false,
+                }
+            }
+            // Publish what is queued, one batch per publish; keep what the
+            // daemon could not take (send() = 0) for the next round.
+            let mut published = 0;
+            let mut undelivered = Vec::new();
+            for c in queue.drain(..) {
+                seq += 1;
+                match send(&self.publisher, c.shm_key, seq, &c.samples) {
+                    Ok(true) => {
+                        published += 1;
+                        inflight.insert(
+                            seq,
+                            InFlight {
+                                shm_key: c.shm_key,
+                                reply: c.reply,
+                                deadline: Instant::now() + timeout,
+                            },
+                        );
+                    }
+                    Ok(false) => undelivered.push(c),
+                    Err(e) => {
+                        let _ = c.reply.send(BatchOutcome::Unknown {
+                            error: format!("shm: publishing: {e}"),
+                        });
+                    }
+                }
+            }
+            queue = undelivered;
+            if published > 0 {
+                let _ = self.notifier.notify();
+                if let Ok(true) = send_beacon(
+                    &self.publisher,
+                    &self.notifier,
+                    self.beacon,
+                    &mut self.beacon_t,
+                ) {
+                    beacons_out += 1;
+                }
+            }
+            // Sleep on the beacon's attitude event (or retry soon if the
+            // daemon's buffer was full), then drain the results.
+            if !inflight.is_empty() || !queue.is_empty() {
+                let wait = if queue.is_empty() { WAIT } else { RETRY };
+                if self.beacon_listener.timed_wait(|_| {}, wait).is_err() {
+                    std::thread::sleep(RETRY);
+                }
+            }
+            loop {
+                match self.results.receive() {
+                    Ok(Some(r)) => {
+                        if r.shm_key == self.beacon && r.batch_seq >= BEACON_SEQ {
+                            beacons_out = beacons_out.saturating_sub(1);
+                            if r.status == STATUS_ACCEPTED {
+                                counts.0.fetch_add(1, Ordering::Relaxed);
+                                counts.1.fetch_add(r.accepted, Ordering::Relaxed);
+                            }
+                            continue;
+                        }
+                        if let Some(f) = inflight.get(&r.batch_seq)
+                            && f.shm_key == r.shm_key
+                            && let Some(f) = inflight.remove(&r.batch_seq)
+                        {
+                            let _ = f.reply.send(outcome(&r));
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(_) => break,
+                }
+            }
+            let now = Instant::now();
+            let expired: Vec<u64> = inflight
+                .iter()
+                .filter(|(_, f)| now >= f.deadline)
+                .map(|(s, _)| *s)
+                .collect();
+            for s in expired {
+                if let Some(f) = inflight.remove(&s) {
+                    let _ = f.reply.send(BatchOutcome::Unknown {
+                        error: "timeout: no shm result for the batch".into(),
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// Publishes one batch; `Ok(false)`: not delivered (daemon busy or absent).
+fn send(
+    publisher: &iceoryx2::port::publisher::Publisher<ipc::Service, [GyroSample], GyroBatchHeader>,
+    shm_key: u64,
+    batch_seq: u64,
+    samples: &[GyroSample],
+) -> Res<bool> {
+    let mut s = publisher
+        .loan_slice_uninit(samples.len())
+        .map_err(|e| format!("loan: {e:?}"))?;
+    *s.user_header_mut() = GyroBatchHeader { shm_key, batch_seq };
+    let s = s.write_from_fn(|i| samples[i]);
+    let n = s.send().map_err(|e| format!("send: {e:?}"))?;
+    Ok(n > 0)
+}
+
+/// One sample on the beacon stream (time always increasing, zero rate).
+fn send_beacon(
+    publisher: &iceoryx2::port::publisher::Publisher<ipc::Service, [GyroSample], GyroBatchHeader>,
+    notifier: &iceoryx2::port::notifier::Notifier<ipc::Service>,
+    beacon: u64,
+    t: &mut u64,
+) -> Res<bool> {
+    *t += 1_000;
+    let ok = send(
+        publisher,
+        beacon,
+        BEACON_SEQ + *t,
+        &[GyroSample {
+            t_ns: *t,
+            gyro: [0.0; 3],
+        }],
+    )?;
+    let _ = notifier.notify();
+    Ok(ok)
+}
+
+/// One watched stream: its index in the fleet and `shm_key`.
+#[derive(Debug, Clone, Copy)]
+pub struct Watched {
+    /// Fleet index.
+    pub index: usize,
+    /// The stream's `shm_key`.
+    pub shm_key: u64,
+}
+
+/// Freshness over shared memory, on the calling (blocking) thread: subscribes
+/// to the attitudes of `watched` streams (listener first, then subscriber, as
+/// proto/shm.md says), sleeps on a WaitSet of their listeners and, for every
+/// attitude received, calls `seen(index, samples, now)`. Runs until `stop()`
+/// (checked after every wake-up or timeout). `ready` is called once all
+/// subscriptions are open. Returns the number of errors.
+pub fn freshness(
+    settings: &ShmSettings,
+    watched: &[Watched],
+    ready: impl FnOnce(),
+    stop: impl Fn() -> bool,
+    mut seen: impl FnMut(usize, u64, Instant),
+) -> Res<u64> {
+    let node = node(settings, "orient-load-fresh")?;
+    let names = ServiceNames::new(&settings.prefix);
+    let deadline = Instant::now() + OPEN_TIMEOUT;
+    let mut ports = Vec::new();
+    for w in watched {
+        let name = service_name(&names.attitude(w.shm_key))?;
+        let listener = eventually(&names.attitude(w.shm_key), deadline, || {
+            node.service_builder(&name).event().open()
+        })?
+        .listener_builder()
+        .create()
+        .map_err(|e| format!("attitude listener: {e:?}"))?;
+        let sub = eventually(&names.attitude(w.shm_key), deadline, || {
+            node.service_builder(&name)
+                .publish_subscribe::<Attitude>()
+                .open()
+        })?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| format!("attitude subscriber: {e:?}"))?;
+        ports.push((w.index, listener, sub));
+    }
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| format!("WaitSet: {e:?}"))?;
+    let mut guards = Vec::new();
+    for (_, l, _) in &ports {
+        guards.push(
+            waitset
+                .attach_notification(l)
+                .map_err(|e| format!("attaching a listener: {e:?}"))?,
+        );
+    }
+    ready();
+    let mut errors = 0;
+    while !stop() {
+        if waitset
+            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, WAIT)
+            .is_err()
+        {
+            errors += 1;
+            std::thread::sleep(RETRY);
+        }
+        let now = Instant::now();
+        for (index, l, sub) in &ports {
+            let _ = l.try_wait(|_| {});
+            loop {
+                match sub.receive() {
+                    Ok(Some(a)) => seen(*index, a.samples, now),
+                    Ok(None) => break,
+                    Err(_) => {
+                        errors += 1;
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    drop(guards);
+    Ok(errors)
+}
