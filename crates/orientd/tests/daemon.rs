@@ -4,53 +4,31 @@
 //! Each test has its own data dir and binds 127.0.0.1 port 0.
 
 use serde_json::{Value, json};
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, ExitStatus};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+mod support;
+
+use support::Orientd;
+
+/// The real binary plus an HTTP client.
 struct Daemon {
-    child: Child,
+    proc: Orientd,
     base: String,
     http: reqwest::blocking::Client,
 }
 
 impl Daemon {
     fn start(data_dir: &Path, extra: &[&str]) -> Daemon {
-        let log = std::fs::File::create(data_dir.with_extension("log")).expect("log file");
-        let mut child = Command::new(env!("CARGO_BIN_EXE_orientd"))
-            .args([
-                "--listen",
-                "127.0.0.1:0",
-                "--no-shm",
-                "--log",
-                "warn",
-                "--data-dir",
-            ])
-            .arg(data_dir)
-            .args(extra)
-            .stdout(Stdio::piped())
-            .stderr(log)
-            .spawn()
-            .expect("spawn orientd");
-        let mut line = String::new();
-        BufReader::new(child.stdout.take().expect("stdout"))
-            .read_line(&mut line)
-            .expect("read the listening line");
-        let addr = line
-            .strip_prefix("listening on http://")
-            .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
-            .trim()
-            .to_string();
-        assert!(
-            addr.starts_with("127.0.0.1:") && !addr.ends_with(":0"),
-            "{addr}"
-        );
+        let mut args = vec!["--no-shm"];
+        args.extend_from_slice(extra);
+        let proc = Orientd::start(data_dir, &args);
         Daemon {
-            child,
-            base: format!("http://{addr}"),
+            base: proc.base(),
+            proc,
             http: reqwest::blocking::Client::builder()
                 .timeout(Duration::from_secs(30))
                 .build()
@@ -92,34 +70,11 @@ impl Daemon {
     }
 
     fn sigterm(mut self) -> ExitStatus {
-        let ok = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status()
-            .expect("kill -TERM");
-        assert!(ok.success());
-        let deadline = Instant::now() + Duration::from_secs(30);
-        loop {
-            if let Some(s) = self.child.try_wait().expect("wait") {
-                return s;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "orientd did not exit after SIGTERM"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        self.proc.sigterm()
     }
 
     fn kill9(mut self) {
-        self.child.kill().expect("SIGKILL");
-        self.child.wait().expect("wait");
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        self.proc.kill9();
     }
 }
 
@@ -287,8 +242,7 @@ fn kill9_in_sync_mode_keeps_every_acknowledged_sample() {
         .collect();
     std::thread::sleep(Duration::from_millis(1500));
     // Kill while the writers are mid-flight.
-    d.child.kill().expect("SIGKILL");
-    d.child.wait().expect("wait");
+    d.proc.kill9();
     stop.store(true, Ordering::Relaxed);
     let acked: Vec<u64> = handles.into_iter().map(|h| h.join().unwrap()).collect();
     drop(d);

@@ -10,7 +10,6 @@
 
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
-use std::io::{BufRead, BufReader};
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -26,65 +25,27 @@ fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// A real `orientd` child process.
+mod support;
+
+/// A real `orientd` child process (memory only, no shared memory).
 struct Daemon {
-    child: Child,
+    proc: support::Orientd,
     base: String,
 }
 
 impl Daemon {
     fn start(data_dir: &Path) -> Daemon {
-        std::fs::create_dir_all(data_dir).expect("data dir");
-        let log = std::fs::File::create(data_dir.with_extension("log")).expect("log file");
-        let mut child = Command::new(env!("CARGO_BIN_EXE_orientd"))
-            .args([
-                "--listen",
-                "127.0.0.1:0",
-                "--durability",
-                "none",
-                "--no-shm",
-            ])
-            .args(["--log", "warn", "--data-dir"])
-            .arg(data_dir)
-            .stdout(Stdio::piped())
-            .stderr(log)
-            .spawn()
-            .expect("spawn orientd");
-        let mut line = String::new();
-        BufReader::new(child.stdout.take().expect("stdout"))
-            .read_line(&mut line)
-            .expect("read the listening line");
-        let addr = line
-            .strip_prefix("listening on http://")
-            .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
-            .trim()
-            .to_string();
-        Daemon { child, base: addr }
+        let proc = support::Orientd::start(data_dir, &["--durability", "none", "--no-shm"]);
+        Daemon {
+            base: proc.addr.clone(),
+            proc,
+        }
     }
 
     /// SIGTERM and wait for a clean exit.
     fn stop(&mut self) {
-        let ok = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status()
-            .expect("kill -TERM");
-        assert!(ok.success());
-        let deadline = Instant::now() + Duration::from_secs(30);
-        loop {
-            if let Some(s) = self.child.try_wait().expect("wait") {
-                assert!(s.success(), "orientd exited with {s}");
-                return;
-            }
-            assert!(Instant::now() < deadline, "orientd ignored SIGTERM");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        let s = self.proc.sigterm();
+        assert!(s.success(), "orientd exited with {s}");
     }
 }
 
