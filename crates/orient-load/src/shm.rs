@@ -314,9 +314,12 @@ impl Ports {
         // we cause ourselves.
         let _ = send_beacon(&publisher, &notifier, beacon, &mut beacon_t);
         let att = service_name(&names.attitude(beacon))?;
-        let beacon_listener = eventually("the beacon's attitude event service", deadline, || {
-            node.service_builder(&att).event().open()
-        })?
+        let beacon_listener = eventually(
+            "the beacon's attitude event service (the daemon opens it on the beacon's first \
+             sample; it may have refused to: see its log and max_attitude_services)",
+            deadline,
+            || node.service_builder(&att).event().open(),
+        )?
         .listener_builder()
         .create()
         .map_err(|e| format!("beacon listener: {e:?}"))?;
@@ -571,4 +574,52 @@ pub fn freshness(
     }
     drop(guards);
     Ok(errors)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn result_statuses_map_to_the_http_statuses_they_stand_for() {
+        for (status, http, reason) in [
+            (STATUS_OUT_OF_ORDER, 409, "out_of_order"),
+            (STATUS_NON_FINITE, 422, "unprocessable"),
+            (STATUS_RATE_LIMIT, 422, "unprocessable"),
+            (STATUS_TOO_LARGE, 413, "too_large"),
+            (STATUS_MALFORMED, 400, "malformed"),
+            (STATUS_UNKNOWN_STREAM, 404, "unknown_stream"),
+        ] {
+            let r = IngestResult {
+                shm_key: 7,
+                batch_seq: 3,
+                accepted: 0,
+                t_ns: 0,
+                status,
+                index: 1,
+            };
+            match outcome(&r) {
+                BatchOutcome::Rejected { status: s, .. } => {
+                    assert_eq!(s, http, "status {status}");
+                    assert_eq!(crate::transport::reason(s), reason);
+                }
+                other => panic!("status {status}: {other:?}"),
+            }
+        }
+        let ok = IngestResult {
+            shm_key: 7,
+            batch_seq: 4,
+            accepted: 10,
+            t_ns: 99,
+            status: STATUS_ACCEPTED,
+            index: orient_wire::shm::NO_INDEX,
+        };
+        match outcome(&ok) {
+            BatchOutcome::Accepted(r) => {
+                assert_eq!((r.accepted, r.t_ns), (10, Some(99)));
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(http_status(99), 500);
+    }
 }
