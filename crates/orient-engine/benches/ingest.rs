@@ -30,7 +30,9 @@ fn fleet() -> Fleet {
             history_s: Some(1.0),
             ..Default::default()
         };
-        engine.put(&StreamId::parse(id).expect("valid id"), &raw).expect("create");
+        engine
+            .put(&StreamId::parse(id).expect("valid id"), &raw)
+            .expect("create");
     }
     let mut f = Fleet {
         engine,
@@ -43,12 +45,26 @@ fn fleet() -> Fleet {
     let mut buf = template();
     let mut cursor = 0;
     let ids = f.ids.clone();
-    run(&f.engine, &ids, &mut f.next_t, &mut buf, 2 * STREAMS as u64, &mut cursor);
+    run(
+        &f.engine,
+        &ids,
+        &mut f.next_t,
+        &mut buf,
+        2 * STREAMS as u64,
+        &mut cursor,
+    );
     f
 }
 
 /// Ingests `n` batches into the streams `range` (round-robin), reusing `buf`.
-fn run(f: &Engine, ids: &[String], next_t: &mut [u64], buf: &mut [Sample], n: u64, cursor: &mut usize) {
+fn run(
+    f: &Engine,
+    ids: &[String],
+    next_t: &mut [u64],
+    buf: &mut [Sample],
+    n: u64,
+    cursor: &mut usize,
+) {
     for _ in 0..n {
         let i = *cursor % ids.len();
         *cursor += 1;
@@ -76,7 +92,9 @@ fn template() -> Vec<Sample> {
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("engine_ingest");
     g.throughput(Throughput::Elements(BATCH as u64));
-    g.sample_size(20).measurement_time(Duration::from_secs(5)).warm_up_time(Duration::from_secs(2));
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(5))
+        .warm_up_time(Duration::from_secs(2));
 
     let mut f = fleet();
     let mut buf = template();
@@ -84,7 +102,14 @@ fn bench(c: &mut Criterion) {
     g.bench_function("1000-sample batches, 10000 streams, 1 thread", |b| {
         b.iter_custom(|iters| {
             let start = Instant::now();
-            run(&f.engine, &f.ids, &mut f.next_t, &mut buf, iters, &mut cursor);
+            run(
+                &f.engine,
+                &f.ids,
+                &mut f.next_t,
+                &mut buf,
+                iters,
+                &mut cursor,
+            );
             start.elapsed()
         })
     });

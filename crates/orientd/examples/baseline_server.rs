@@ -23,7 +23,8 @@ async fn samples(headers: HeaderMap, body: Bytes) -> Result<String, StatusCode> 
         std::hint::black_box(&v);
         v.len()
     } else {
-        let r: SamplesRequest = serde_json::from_slice(&body).map_err(|_| StatusCode::BAD_REQUEST)?;
+        let r: SamplesRequest =
+            serde_json::from_slice(&body).map_err(|_| StatusCode::BAD_REQUEST)?;
         std::hint::black_box(&r);
         r.samples.len()
     };
@@ -36,13 +37,19 @@ async fn create() -> (StatusCode, &'static str) {
 
 #[tokio::main]
 async fn main() -> std::io::Result<()> {
-    let addr = std::env::args().nth(1).unwrap_or_else(|| "127.0.0.1:0".into());
+    let addr = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "127.0.0.1:0".into());
     let app = Router::new()
         .route("/v1/streams/{id}", put(create))
         .route("/v1/streams/{id}/samples", post(samples))
         .layer(DefaultBodyLimit::max(8 * 1024 * 1024));
     let listener = tokio::net::TcpListener::bind(&addr).await?;
-    writeln!(std::io::stdout(), "listening on http://{}", listener.local_addr()?)?;
+    writeln!(
+        std::io::stdout(),
+        "listening on http://{}",
+        listener.local_addr()?
+    )?;
     std::io::stdout().flush()?;
     axum::serve(listener, app).await
 }

@@ -25,7 +25,10 @@ fn main() -> std::io::Result<()> {
             })
             .collect();
         let req = SamplesRequest { samples };
-        std::fs::write(dir.join(format!("json_{b}.json")), serde_json::to_vec(&req)?)?;
+        std::fs::write(
+            dir.join(format!("json_{b}.json")),
+            serde_json::to_vec(&req)?,
+        )?;
         std::fs::write(dir.join(format!("pb_{b}.bin")), req.to_pb().encode_to_vec())?;
     }
     println!("wrote {k} batches of {n} samples to {}", dir.display());
