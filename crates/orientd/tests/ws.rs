@@ -364,3 +364,51 @@ async fn shutdown_closes_sockets_and_serve_returns() {
     // Nobody listens any more.
     assert!(TcpStream::connect(addr).await.is_err());
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn idle_connections_and_non_reading_websockets_do_not_block_ingest() {
+    let s = start(orientd::Config::for_tests()).await;
+    s.d.put("busy", &json!({})).await;
+    // 200 connections that never send a byte, and 50 WebSocket clients at
+    // 1 kHz that never read (their pushes pile up in socket buffers, or their
+    // push tasks wait): ingest must not wait for any of them.
+    let mut idle = Vec::new();
+    for _ in 0..200 {
+        idle.push(TcpStream::connect(s.addr).await.expect("connect"));
+    }
+    let mut not_reading = Vec::new();
+    for _ in 0..50 {
+        not_reading.push(
+            s.connect("/v1/streams/busy/ws?max_hz=1000")
+                .await
+                .expect("ws"),
+        );
+    }
+    // Ingest over the socket, like any client: every batch is answered.
+    let http = reqwest::Client::new();
+    let url = format!("http://{}/v1/streams/busy/samples", s.addr);
+    for b in 0..500u64 {
+        let samples: Vec<(u64, [f64; 3])> = (0..100)
+            .map(|k| ((b * 100 + k) * 1_000_000, [0.1, -0.2, 0.3]))
+            .collect();
+        let r = tokio::time::timeout(
+            PATIENCE,
+            http.post(&url).json(&samples_json(&samples)).send(),
+        )
+        .await
+        .expect("a batch was not answered")
+        .expect("post");
+        assert_eq!(r.status(), 200, "batch {b}");
+    }
+    let a = s.d.attitude("busy").await;
+    assert_eq!(a["samples"], 50_000);
+    // A reader that does read gets the newest state at once.
+    let mut fresh = s.connect("/v1/streams/busy/ws").await.expect("ws");
+    let doc = tokio::time::timeout(PATIENCE, next_doc(&mut fresh))
+        .await
+        .expect("no document")
+        .expect("doc");
+    assert_eq!(doc["samples"], 50_000);
+    drop((idle, not_reading, fresh));
+    s.shutdown().await.expect("serve");
+}
