@@ -33,8 +33,8 @@ fn json_rates_round_trip_bit_for_bit() {
             ryu_like(g[2])
         );
         let r: SamplesRequest = serde_json::from_str(&text).unwrap();
-        for k in 0..3 {
-            assert_eq!(r.samples[0].gyro[k].to_bits(), g[k].to_bits(), "{text}");
+        for (got, want) in r.samples[0].gyro.iter().zip(g) {
+            assert_eq!(got.to_bits(), want.to_bits(), "{text}");
         }
     }
 }

@@ -135,7 +135,6 @@ impl App {
     }
 
     /// The router over this app's state.
-    #[must_use]
     pub fn router(&self) -> axum::Router {
         crate::http::router(self.state.clone())
     }
