@@ -6,16 +6,17 @@
 //! 127.0.0.1:0; `--no-shm`, or for the shared-memory runs a per-test
 //! `--shm-prefix`) and stops it with SIGTERM. No test asserts a speed.
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+
+mod support;
 
 use clap::Parser;
 use orient_load::{Args, LoadError, Report};
 use serde_json::Value;
 
 struct Daemon {
-    child: Child,
+    /// Dropped (killed) after `Drop::drop` has stopped it gracefully.
+    proc: support::Orientd,
     url: String,
     /// The `--shm-prefix` when shared memory is on.
     shm_prefix: Option<String>,
@@ -37,39 +38,16 @@ impl Daemon {
 
     fn start_with(shm_prefix: Option<String>, extra: &[&str]) -> Daemon {
         let dir = tempfile::tempdir().expect("tempdir");
-        let log = std::fs::File::create(dir.path().join("orientd.log")).expect("log");
-        let mut child = Command::new(env!("CARGO_BIN_EXE_orientd"))
-            .args(match &shm_prefix {
-                None => vec!["--no-shm".to_string()],
-                Some(p) => vec!["--shm-prefix".to_string(), p.clone()],
-            })
-            .args([
-                "--listen",
-                "127.0.0.1:0",
-                "--durability",
-                "none",
-                "--log",
-                "warn",
-            ])
-            .arg("--data-dir")
-            .arg(dir.path().join("data"))
-            .args(extra)
-            .stdout(Stdio::piped())
-            .stderr(log)
-            .spawn()
-            .expect("spawn orientd");
-        let mut line = String::new();
-        BufReader::new(child.stdout.take().expect("stdout"))
-            .read_line(&mut line)
-            .expect("listening line");
-        let addr = line
-            .strip_prefix("listening on ")
-            .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
-            .trim()
-            .to_string();
+        let mut args: Vec<&str> = match &shm_prefix {
+            None => vec!["--no-shm"],
+            Some(p) => vec!["--shm-prefix", p.as_str()],
+        };
+        args.extend(["--durability", "none"]);
+        args.extend_from_slice(extra);
+        let proc = support::Orientd::start(&dir.path().join("data"), &args);
         Daemon {
-            child,
-            url: addr,
+            url: proc.base(),
+            proc,
             shm_prefix,
             _dir: dir,
         }
@@ -80,18 +58,7 @@ impl Drop for Daemon {
     /// SIGTERM (graceful: the daemon closes its shared-memory services), and
     /// SIGKILL only if it has not exited after 10 s.
     fn drop(&mut self) {
-        let _ = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status();
-        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
-        while std::time::Instant::now() < deadline {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                return;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(20));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        self.proc.terminate();
     }
 }
 

@@ -74,6 +74,24 @@ impl Orientd {
         }
     }
 
+    /// SIGTERM, and SIGKILL only if it has not exited after 10 s; never
+    /// panics (for `Drop` impls that want a graceful stop, e.g. to let the
+    /// daemon close its shared-memory services).
+    pub fn terminate(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+
     /// SIGKILL (no chance to flush), then reaps the process.
     pub fn kill9(&mut self) {
         self.child.kill().expect("SIGKILL");
