@@ -219,6 +219,24 @@ fn problem_detail(bytes: &[u8]) -> String {
     }
 }
 
+/// The failure a non-2xx answer with this status and body stands for.
+fn refused(status: u16, body: &[u8]) -> HttpFailure {
+    HttpFailure {
+        status,
+        detail: problem_detail(body),
+    }
+}
+
+/// `Ok` for a 2xx answer, else the failure it stands for (its body read
+/// best-effort for the problem's detail).
+async fn success(r: reqwest::Response) -> Result<(), HttpFailure> {
+    if r.status().is_success() {
+        return Ok(());
+    }
+    let status = r.status().as_u16();
+    Err(refused(status, &r.bytes().await.unwrap_or_default()))
+}
+
 /// Control requests over HTTP (shared by all tasks; a small connection pool).
 #[derive(Debug, Clone)]
 pub struct Control {
@@ -278,10 +296,7 @@ impl Control {
         if status.is_success() {
             Ok(b.to_vec())
         } else {
-            Err(HttpFailure {
-                status: status.as_u16(),
-                detail: problem_detail(&b),
-            })
+            Err(refused(status.as_u16(), &b))
         }
     }
 
@@ -335,10 +350,7 @@ impl Control {
         let status = r.status();
         let b = r.bytes().await.map_err(|e| HttpFailure::transport(&e))?;
         if !status.is_success() {
-            return Err(HttpFailure {
-                status: status.as_u16(),
-                detail: problem_detail(&b),
-            });
+            return Err(refused(status.as_u16(), &b));
         }
         let d = serde_json::from_slice(&b).map_err(|e| HttpFailure {
             status: status.as_u16(),
@@ -358,16 +370,7 @@ impl Control {
             .send()
             .await
             .map_err(|e| HttpFailure::transport(&e))?;
-        if r.status().is_success() {
-            Ok(())
-        } else {
-            let status = r.status().as_u16();
-            let b = r.bytes().await.unwrap_or_default();
-            Err(HttpFailure {
-                status,
-                detail: problem_detail(&b),
-            })
-        }
+        success(r).await
     }
 
     /// `DELETE /v1/streams/{id}`.
@@ -378,15 +381,6 @@ impl Control {
             .send()
             .await
             .map_err(|e| HttpFailure::transport(&e))?;
-        if r.status().is_success() {
-            Ok(())
-        } else {
-            let status = r.status().as_u16();
-            let b = r.bytes().await.unwrap_or_default();
-            Err(HttpFailure {
-                status,
-                detail: problem_detail(&b),
-            })
-        }
+        success(r).await
     }
 }
