@@ -244,6 +244,13 @@ fn shared_data(rel: &str) -> Option<PathBuf> {
     if p.exists() {
         Some(p)
     } else {
+        // CI always has shared/ beside the clone: there a missing recording is a
+        // failure, never a skip counted as a pass.
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "{} is absent under CI",
+            p.display()
+        );
         eprintln!(
             "skipping: {} is absent (see shared/data/README.md)",
             p.display()
