@@ -34,9 +34,14 @@ pub struct ShmConfig {
     pub attitude_buffer: usize,
     /// Largest subscriber buffer on the results service (overflow on).
     pub results_buffer: usize,
-    /// Most streams with an attitude service at once (each costs a small
-    /// shared-memory segment and a few file descriptors); further streams are
-    /// not published and are counted in [`crate::ShmStats::attitude_refused`].
+    /// Largest subscriber buffer on `{prefix}/v1/attitudes`, the one service
+    /// that carries every stream's updates (overflow on).
+    pub attitudes_buffer: usize,
+    /// Most streams with an attitude service of their own at once (each costs
+    /// a small shared-memory segment and about [`crate::FILES_PER_STREAM_SERVICE`]
+    /// open files). The adapter lowers it to what the process's open-file
+    /// limit allows. Further streams are published on `{prefix}/v1/attitudes`
+    /// only; their updates are counted in [`crate::ShmStats::attitude_refused`].
     pub max_attitude_services: usize,
     /// Updates the sink queues before it coalesces to the latest per stream.
     pub outbox_capacity: usize,
@@ -58,6 +63,7 @@ impl Default for ShmConfig {
             max_subscribers: 16,
             attitude_buffer: 16,
             results_buffer: 1024,
+            attitudes_buffer: 1024,
             max_attitude_services: 4096,
             outbox_capacity: 65_536,
             tick: Duration::from_millis(100),
@@ -107,6 +113,7 @@ impl ShmConfig {
         in_range("max_subscribers", self.max_subscribers, 1, 1024)?;
         in_range("attitude_buffer", self.attitude_buffer, 1, 4096)?;
         in_range("results_buffer", self.results_buffer, 1, 65_536)?;
+        in_range("attitudes_buffer", self.attitudes_buffer, 1, 65_536)?;
         in_range(
             "max_attitude_services",
             self.max_attitude_services,

@@ -49,7 +49,9 @@ pub use error::ShmError;
 pub use orient_wire::shm::ServiceNames;
 pub use sink::ShmSink;
 pub use stats::{ShmHooks, ShmStats, UNKNOWN_STREAM};
-pub use worker::{PendingShm, ShmHandle, prepare};
+pub use worker::{
+    FILES_PER_STREAM_SERVICE, PendingShm, ShmHandle, attitude_service_limit, prepare,
+};
 
 // The daemon keeps these in its shared state and moves them between threads.
 const _: () = {

@@ -51,6 +51,11 @@ pub(crate) struct Outbox {
     pub overflow: HashMap<u64, Event>,
 }
 
+thread_local! {
+    /// True on the shared-memory thread (set once when it starts).
+    pub(crate) static ON_SHM_THREAD: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
 /// State shared by the sink, the thread and the handle.
 pub(crate) struct Shared {
     pub outbox: Mutex<Outbox>,
@@ -76,6 +81,7 @@ impl std::fmt::Debug for Shared {
 
 impl Shared {
     pub fn push(&self, ev: Event) {
+        let on_thread = ON_SHM_THREAD.with(std::cell::Cell::get);
         {
             let mut o = self.outbox.lock();
             if o.overflow.is_empty() && o.queue.len() < self.capacity {
@@ -84,7 +90,11 @@ impl Shared {
                 add(&self.counters.attitudes_coalesced, 1);
             }
         }
-        self.wake();
+        // The shared-memory thread flushes the outbox after every batch it
+        // applies: waking itself would only cost a syscall and a spurious pass.
+        if !on_thread {
+            self.wake();
+        }
     }
 
     /// Wakes the thread unless a wake is already on its way (non-blocking: a

@@ -36,16 +36,23 @@ pub struct ShmStats {
     /// Rejected samples by reason label (every engine reason, then
     /// [`UNKNOWN_STREAM`]), zeros included, in that stable order.
     pub rejected: Vec<(&'static str, u64)>,
-    /// Attitude messages published.
+    /// Attitude messages published on streams' own services
+    /// (`{prefix}/v1/streams/{shm_key}/attitude`).
     pub attitudes_published: u64,
+    /// Attitude messages published on `{prefix}/v1/attitudes` (every update).
+    pub attitudes_multiplexed: u64,
     /// Updates folded into a later one because the outbox was full.
     pub attitudes_coalesced: u64,
-    /// Updates not published because `max_attitude_services` was reached.
+    /// Updates not published on a stream's own service because the limit of
+    /// such services was reached (they still went to `{prefix}/v1/attitudes`).
     pub attitude_refused: u64,
-    /// Failures to open a stream's attitude service or to send on it.
+    /// Failures to open an attitude service or to send on one.
     pub attitude_errors: u64,
-    /// Streams with an attitude service right now.
+    /// Streams with an attitude service of their own right now.
     pub attitude_services: u64,
+    /// The most streams that get a service of their own: `max_attitude_services`,
+    /// lowered to what the open-file limit allows.
+    pub attitude_services_limit: u64,
     /// Ingest results published.
     pub results_published: u64,
     /// Dead iceoryx2 nodes removed by the periodic cleanup.
@@ -72,10 +79,12 @@ pub(crate) struct Counters {
     pub samples_accepted: AtomicU64,
     rejected: [AtomicU64; REASONS],
     pub attitudes_published: AtomicU64,
+    pub attitudes_multiplexed: AtomicU64,
     pub attitudes_coalesced: AtomicU64,
     pub attitude_refused: AtomicU64,
     pub attitude_errors: AtomicU64,
     pub attitude_services: AtomicU64,
+    pub attitude_services_limit: AtomicU64,
     pub results_published: AtomicU64,
     pub dead_nodes_cleaned: AtomicU64,
     pub receive_errors: AtomicU64,
@@ -114,10 +123,12 @@ impl Counters {
                 .map(|i| (label(i), g(&self.rejected[i])))
                 .collect(),
             attitudes_published: g(&self.attitudes_published),
+            attitudes_multiplexed: g(&self.attitudes_multiplexed),
             attitudes_coalesced: g(&self.attitudes_coalesced),
             attitude_refused: g(&self.attitude_refused),
             attitude_errors: g(&self.attitude_errors),
             attitude_services: g(&self.attitude_services),
+            attitude_services_limit: g(&self.attitude_services_limit),
             results_published: g(&self.results_published),
             dead_nodes_cleaned: g(&self.dead_nodes_cleaned),
             receive_errors: g(&self.receive_errors),

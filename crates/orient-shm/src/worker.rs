@@ -25,11 +25,10 @@ use orient_wire::shm::{
     STATUS_UNKNOWN_STREAM, ServiceNames,
 };
 use std::collections::HashMap;
-use std::collections::hash_map::Entry;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::thread::JoinHandle;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// The thread's ports use the single-threaded ipc flavour (faster; they never
 /// leave the thread). The sink's wake notifier is ipc_threadsafe; both
@@ -39,6 +38,30 @@ type S = ipc::Service;
 /// Gyro batches handled before the outbox is flushed again, so a flood of
 /// input cannot starve attitude publishing.
 const BATCHES_PER_PASS: usize = 256;
+
+/// Time per pass spent opening streams' own attitude services (an open costs
+/// file-system work, up to milliseconds): the rest wait for later passes, so
+/// thousands of new streams never stall ingest.
+const OPEN_BUDGET: Duration = Duration::from_millis(2);
+
+/// Longest wait before retrying a stream whose attitude service failed to open
+/// (the wait doubles from `cleanup_interval` on each failure).
+const MAX_RETRY: Duration = Duration::from_secs(60);
+
+/// Open files one stream's attitude services cost the daemon (measured with
+/// iceoryx2 0.10: about 5 — the publish-subscribe and event services' dynamic
+/// segments and port tags, the data segment — rounded up for slack).
+pub const FILES_PER_STREAM_SERVICE: u64 = 6;
+
+/// The most streams that get an attitude service of their own: `configured`,
+/// lowered so that their files fit in `open_files_limit` with a quarter of it
+/// (at least 256) left for everything else (HTTP connections, the store).
+#[must_use]
+pub fn attitude_service_limit(configured: usize, open_files_limit: u64) -> usize {
+    let reserve = (open_files_limit / 4).max(256);
+    let fit = open_files_limit.saturating_sub(reserve) / FILES_PER_STREAM_SERVICE;
+    configured.min(usize::try_from(fit).unwrap_or(usize::MAX))
+}
 
 fn service_name(name: &str) -> Result<ServiceName, ShmError> {
     ServiceName::new(name).map_err(|e| ShmError::iox(format!("use service name {name:?}"), e))
@@ -135,6 +158,7 @@ impl PendingShm {
         let thread = std::thread::Builder::new()
             .name("orientd-shm".into())
             .spawn(move || {
+                crate::sink::ON_SHM_THREAD.with(|c| c.set(true));
                 let (mut w, listeners) = match Worker::open(settings, engine, hooks, shared) {
                     Ok(w) => {
                         let _ = tx.send(Ok(()));
@@ -230,6 +254,13 @@ struct Listeners {
     wake: Listener<S>,
 }
 
+/// A stream whose attitude service failed to open: its latest update and
+/// when to try again.
+struct Retry {
+    latest: Pending,
+    at: Instant,
+}
+
 struct Worker {
     settings: Settings,
     names: ServiceNames,
@@ -239,9 +270,22 @@ struct Worker {
     node: Node<S>,
     gyro: Subscriber<S, [GyroSample], GyroBatchHeader>,
     results: Publisher<S, IngestResult, ()>,
+    results_notifier: Notifier<S>,
+    /// `{prefix}/v1/attitudes`: every update of every stream.
+    all: Publisher<S, Attitude, ()>,
+    all_notifier: Notifier<S>,
+    /// Something was published on `all` since its last notification.
+    all_dirty: bool,
     streams: HashMap<u64, StreamPorts>,
-    /// Streams whose attitude service could not be opened, and when to retry.
-    failed: HashMap<u64, Instant>,
+    /// The most entries `streams` may have (see [`attitude_service_limit`]).
+    service_limit: usize,
+    /// Streams waiting for their attitude service to be opened (within
+    /// [`OPEN_BUDGET`] per pass), with their latest update.
+    to_open: HashMap<u64, Pending>,
+    /// Streams whose attitude service could not be opened.
+    failed: HashMap<u64, Retry>,
+    /// The wait after a stream's next failed open (doubles per failure).
+    backoff: HashMap<u64, Duration>,
     samples: Vec<Sample>,
     outbox: Outbox,
     last_cleanup: Instant,
@@ -324,6 +368,38 @@ impl Worker {
             .publisher_builder()
             .create()
             .map_err(|e| ShmError::iox(format!("publish on {}", names.results()), e))?;
+        let results_notifier = notifier_on(&node, &names.results(), c.max_subscribers)?;
+        let all_name = names.attitudes();
+        let all = node
+            .service_builder(&service_name(&all_name)?)
+            .publish_subscribe::<Attitude>()
+            .enable_safe_overflow(true)
+            .history_size(0)
+            .subscriber_max_buffer_size(c.attitudes_buffer)
+            .max_publishers(1)
+            .max_subscribers(c.max_subscribers)
+            .max_nodes(c.max_subscribers + 4)
+            .open_or_create()
+            .map_err(|e| ShmError::iox(format!("open service {all_name}"), e))?
+            .publisher_builder()
+            .create()
+            .map_err(|e| ShmError::iox(format!("publish on {all_name}"), e))?;
+        let all_notifier = notifier_on(&node, &all_name, c.max_subscribers)?;
+        let open_files = open_files_limit();
+        let service_limit = attitude_service_limit(c.max_attitude_services, open_files);
+        shared
+            .counters
+            .attitude_services_limit
+            .store(service_limit as u64, Ordering::Relaxed);
+        if service_limit < c.max_attitude_services {
+            tracing::warn!(
+                open_files,
+                limit = service_limit,
+                configured = c.max_attitude_services,
+                "the open-file limit allows fewer per-stream attitude services than configured; \
+                 further streams are published on {all_name} only (raise LimitNOFILE / ulimit -n)"
+            );
+        }
         let mut w = Self {
             names,
             engine,
@@ -332,8 +408,15 @@ impl Worker {
             node,
             gyro,
             results,
+            results_notifier,
+            all,
+            all_notifier,
+            all_dirty: false,
             streams: HashMap::new(),
+            service_limit,
+            to_open: HashMap::new(),
             failed: HashMap::new(),
+            backoff: HashMap::new(),
             samples: Vec::new(),
             outbox: Outbox::default(),
             last_cleanup: Instant::now(),
@@ -347,6 +430,8 @@ impl Worker {
                 w.publish(&pending_of(view.shm_key, &a));
             }
         }
+        w.notify_all();
+        w.open_services();
         Ok((
             w,
             Listeners {
@@ -396,6 +481,9 @@ impl Worker {
             loop {
                 let n = self.drain_gyro();
                 self.flush();
+                if n > 0 {
+                    let _ = self.results_notifier.notify();
+                }
                 if n < BATCHES_PER_PASS {
                     break;
                 }
@@ -403,6 +491,7 @@ impl Worker {
             if tick {
                 self.on_tick();
             }
+            self.open_services();
         }
         // Publish what the last batches produced before the services close.
         self.flush();
@@ -483,6 +572,14 @@ impl Worker {
             self.apply(ev);
         }
         self.outbox = out;
+        self.notify_all();
+    }
+
+    /// One wake-up for the subscribers of `{prefix}/v1/attitudes` per flush.
+    fn notify_all(&mut self) {
+        if std::mem::take(&mut self.all_dirty) {
+            let _ = self.all_notifier.notify();
+        }
     }
 
     fn apply(&mut self, ev: Event) {
@@ -496,54 +593,108 @@ impl Worker {
                         .fetch_sub(1, Ordering::Relaxed);
                 }
                 self.failed.remove(&key);
+                self.to_open.remove(&key);
+                self.backoff.remove(&key);
             }
         }
     }
 
+    /// Publishes an update on `{prefix}/v1/attitudes` and on the stream's own
+    /// service, or queues that service to be opened.
     fn publish(&mut self, p: &Pending) {
         let c = &self.shared.counters;
-        let at_limit = self.streams.len() >= self.settings.raw.max_attitude_services;
-        let ports = match self.streams.entry(p.shm_key) {
-            Entry::Occupied(o) => o.into_mut(),
-            Entry::Vacant(v) => {
-                if self
-                    .failed
-                    .get(&p.shm_key)
-                    .is_some_and(|t| Instant::now() < *t)
-                {
-                    add(&c.attitude_errors, 1);
-                    return;
-                }
-                if at_limit {
-                    add(&c.attitude_refused, 1);
-                    return;
-                }
-                match open_stream(&self.node, &self.names, &self.settings, p.shm_key) {
-                    Ok(ports) => {
-                        self.failed.remove(&p.shm_key);
-                        add(&c.attitude_services, 1);
-                        v.insert(ports)
-                    }
-                    Err(e) => {
-                        tracing::warn!(error = %e, shm_key = p.shm_key, "no attitude service");
-                        add(&c.attitude_errors, 1);
-                        self.failed.insert(
-                            p.shm_key,
-                            Instant::now() + self.settings.raw.cleanup_interval,
-                        );
-                        return;
-                    }
-                }
+        let msg = attitude_message(p);
+        match self.all.send_copy(msg) {
+            Ok(_) => {
+                add(&c.attitudes_multiplexed, 1);
+                self.all_dirty = true;
             }
-        };
-        match ports.publisher.send_copy(attitude_message(p)) {
-            Ok(_) => add(&c.attitudes_published, 1),
             Err(e) => {
                 add(&c.attitude_errors, 1);
-                tracing::debug!(error = ?e, shm_key = p.shm_key, "publishing an attitude failed");
+                tracing::debug!(error = ?e, "publishing on the attitudes service failed");
             }
         }
-        let _ = ports.notifier.notify();
+        if let Some(ports) = self.streams.get_mut(&p.shm_key) {
+            send_attitude(ports, &msg, c);
+        } else if let Some(r) = self.failed.get_mut(&p.shm_key) {
+            r.latest = *p;
+        } else if self.streams.len() + self.to_open.len() < self.service_limit
+            || self.to_open.contains_key(&p.shm_key)
+        {
+            self.to_open.insert(p.shm_key, *p);
+        } else {
+            add(&c.attitude_refused, 1);
+        }
+    }
+
+    /// Opens queued attitude services for up to [`OPEN_BUDGET`], publishing
+    /// each stream's latest update on its new service (its history); wakes
+    /// the thread again if some remain.
+    fn open_services(&mut self) {
+        if self.to_open.is_empty() {
+            return;
+        }
+        let start = Instant::now();
+        let keys: Vec<u64> = self.to_open.keys().copied().collect();
+        for key in keys {
+            if start.elapsed() >= OPEN_BUDGET {
+                break;
+            }
+            let Some(p) = self.to_open.remove(&key) else {
+                continue;
+            };
+            let c = &self.shared.counters;
+            match open_stream(&self.node, &self.names, &self.settings, key) {
+                Ok(mut ports) => {
+                    self.backoff.remove(&key);
+                    add(&c.attitude_services, 1);
+                    send_attitude(&mut ports, &attitude_message(&p), c);
+                    self.streams.insert(key, ports);
+                }
+                Err(e) => {
+                    add(&c.attitude_errors, 1);
+                    let wait = self
+                        .backoff
+                        .get(&key)
+                        .copied()
+                        .unwrap_or(self.settings.raw.cleanup_interval);
+                    self.backoff.insert(key, (wait * 2).min(MAX_RETRY));
+                    tracing::warn!(error = %e, shm_key = key, retry_in = ?wait, "no attitude service");
+                    self.failed.insert(
+                        key,
+                        Retry {
+                            latest: p,
+                            at: Instant::now() + wait,
+                        },
+                    );
+                    // Opens fail together (typically out of files): stop for this pass.
+                    break;
+                }
+            }
+        }
+        if !self.to_open.is_empty() {
+            let _ = self.shared.wake.notify();
+        }
+    }
+
+    /// Streams whose retry time has come go back to the open queue (their
+    /// next failure waits twice as long, up to [`MAX_RETRY`]).
+    fn retry_failed(&mut self) {
+        let now = Instant::now();
+        let due: Vec<u64> = self
+            .failed
+            .iter()
+            .filter(|(_, r)| r.at <= now)
+            .map(|(k, _)| *k)
+            .collect();
+        for key in due {
+            if self.streams.len() + self.to_open.len() >= self.service_limit {
+                break;
+            }
+            if let Some(r) = self.failed.remove(&key) {
+                self.to_open.insert(key, r.latest);
+            }
+        }
     }
 
     fn on_tick(&mut self) {
@@ -561,6 +712,8 @@ impl Worker {
             }
         }
         let _ = self.results.update_connections();
+        let _ = self.all.update_connections();
+        self.retry_failed();
         if self.last_cleanup.elapsed() >= self.settings.raw.cleanup_interval {
             self.last_cleanup = Instant::now();
             let state = self.node.try_cleanup_dead_nodes();
@@ -570,6 +723,37 @@ impl Worker {
             }
         }
     }
+}
+
+/// Sends one attitude on a stream's own service and wakes its listeners.
+fn send_attitude(ports: &mut StreamPorts, msg: &Attitude, c: &stats::Counters) {
+    match ports.publisher.send_copy(*msg) {
+        Ok(_) => add(&c.attitudes_published, 1),
+        Err(e) => {
+            add(&c.attitude_errors, 1);
+            tracing::debug!(error = ?e, shm_key = msg.shm_key, "publishing an attitude failed");
+        }
+    }
+    let _ = ports.notifier.notify();
+}
+
+/// A notifier on the event service `name` (created with room for `listeners`).
+fn notifier_on(node: &Node<S>, name: &str, listeners: usize) -> Result<Notifier<S>, ShmError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(1)
+        .max_listeners(listeners)
+        .max_nodes(listeners + 4)
+        .open_or_create()
+        .map_err(|e| ShmError::iox(format!("open event service {name}"), e))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| ShmError::iox(format!("notify on {name}"), e))
+}
+
+/// The process's soft limit of open files (what the kernel enforces).
+fn open_files_limit() -> u64 {
+    rlimit::getrlimit(rlimit::Resource::NOFILE).map_or(1024, |(soft, _)| soft)
 }
 
 fn open_stream(
@@ -596,17 +780,7 @@ fn open_stream(
         .publisher_builder()
         .create()
         .map_err(|e| ShmError::iox(format!("publish on {name_s}"), e))?;
-    let notifier = node
-        .service_builder(&name)
-        .event()
-        .max_notifiers(1)
-        .max_listeners(c.max_subscribers)
-        .max_nodes(c.max_subscribers + 4)
-        .open_or_create()
-        .map_err(|e| ShmError::iox(format!("open event service {name_s}"), e))?
-        .notifier_builder()
-        .create()
-        .map_err(|e| ShmError::iox(format!("notify on {name_s}"), e))?;
+    let notifier = notifier_on(node, &name_s, c.max_subscribers)?;
     let subscribers_seen = subscriber_fingerprint(&factory);
     Ok(StreamPorts {
         factory,
@@ -690,5 +864,23 @@ pub(crate) fn attitude_message(p: &Pending) -> Attitude {
         coriolis: f.coriolis.into(),
         euler: f.euler.into(),
         total: f.total.into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::attitude_service_limit;
+
+    #[test]
+    fn the_service_limit_leaves_room_for_other_files() {
+        // systemd unit (LimitNOFILE=65536): the configured 4096 fits.
+        assert_eq!(attitude_service_limit(4096, 65_536), 4096);
+        // This VM (20,000): a quarter kept back, 6 files per stream.
+        assert_eq!(attitude_service_limit(4096, 20_000), 2500);
+        // A default shell (1,024): 256 kept back.
+        assert_eq!(attitude_service_limit(4096, 1024), 128);
+        // Tiny or absurd limits never underflow or overflow.
+        assert_eq!(attitude_service_limit(4096, 100), 0);
+        assert_eq!(attitude_service_limit(7, u64::MAX), 7);
     }
 }

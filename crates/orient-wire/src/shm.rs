@@ -159,7 +159,9 @@ impl ServiceNames {
         format!("{}/v1/gyro", self.prefix)
     }
 
-    /// `{prefix}/v1/gyro/results`: the daemon publishes one [`IngestResult`] per batch.
+    /// `{prefix}/v1/gyro/results`: the daemon publishes one [`IngestResult`]
+    /// per batch, and notifies the event service of the same name after each
+    /// pass over the gyro service.
     #[must_use]
     pub fn results(&self) -> String {
         format!("{}/v1/gyro/results", self.prefix)
@@ -171,6 +173,14 @@ impl ServiceNames {
     #[must_use]
     pub fn attitude(&self, shm_key: u64) -> String {
         format!("{}/v1/streams/{shm_key}/attitude", self.prefix)
+    }
+
+    /// `{prefix}/v1/attitudes`: the daemon publishes every stream's
+    /// [`Attitude`] on every update (one service for all streams: filter by
+    /// `shm_key`) and notifies the event service of the same name. No history.
+    #[must_use]
+    pub fn attitudes(&self) -> String {
+        format!("{}/v1/attitudes", self.prefix)
     }
 
     /// `{prefix}/v1/daemon/wake`: the daemon's private event service (its

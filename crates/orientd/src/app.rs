@@ -83,6 +83,9 @@ impl App {
             Shm::Enabled => {
                 let (sink, pending) = orient_shm::prepare(orient_shm::ShmConfig {
                     prefix: config.shm_prefix.clone(),
+                    iceoryx_root: config.shm_iox_root.clone(),
+                    iceoryx_prefix: config.shm_iox_prefix.clone(),
+                    max_attitude_services: config.shm_max_stream_services,
                     ..orient_shm::ShmConfig::default()
                 })
                 .map_err(|e| {

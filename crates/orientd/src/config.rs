@@ -85,6 +85,19 @@ pub struct RawConfig {
     /// daemons (or tests) on one host do not share services.
     #[arg(long, value_name = "PREFIX")]
     pub shm_prefix: Option<String>,
+    /// iceoryx2 root path for its runtime files (default iceoryx2's own,
+    /// /tmp/iceoryx2/); shared-memory clients must use the same.
+    #[arg(long, value_name = "DIR")]
+    pub shm_iox_root: Option<PathBuf>,
+    /// iceoryx2 file prefix, also naming the /dev/shm files (default
+    /// iceoryx2's own, iox2_); shared-memory clients must use the same.
+    #[arg(long, value_name = "PREFIX")]
+    pub shm_iox_prefix: Option<String>,
+    /// Most streams with a shared-memory attitude service of their own
+    /// (default 4096, lowered to what the open-file limit allows); every
+    /// stream is also on the one all-streams attitudes service.
+    #[arg(long, value_name = "N")]
+    pub shm_max_stream_services: Option<usize>,
     /// Log filter, tracing's EnvFilter syntax (default "info"; RUST_LOG wins).
     #[arg(long, value_name = "FILTER")]
     pub log: Option<String>,
@@ -107,6 +120,12 @@ pub struct Config {
     pub shm: Shm,
     /// iceoryx2 service-name prefix.
     pub shm_prefix: String,
+    /// iceoryx2 root path (None: iceoryx2's default).
+    pub shm_iox_root: Option<PathBuf>,
+    /// iceoryx2 file prefix (None: iceoryx2's default).
+    pub shm_iox_prefix: Option<String>,
+    /// Most per-stream attitude services.
+    pub shm_max_stream_services: usize,
     /// Largest request body, bytes.
     pub max_body_bytes: usize,
     /// Per-request time limit.
@@ -140,6 +159,11 @@ impl RawConfig {
             request_timeout_ms: self.request_timeout_ms.or(file.request_timeout_ms),
             max_streams: self.max_streams.or(file.max_streams),
             shm_prefix: self.shm_prefix.or(file.shm_prefix),
+            shm_iox_root: self.shm_iox_root.or(file.shm_iox_root),
+            shm_iox_prefix: self.shm_iox_prefix.or(file.shm_iox_prefix),
+            shm_max_stream_services: self
+                .shm_max_stream_services
+                .or(file.shm_max_stream_services),
             log: self.log.or(file.log),
         })
     }
@@ -183,6 +207,24 @@ impl RawConfig {
         {
             bail!("--shm-prefix must be 1-64 characters of [A-Za-z0-9._-]");
         }
+        if let Some(root) = &raw.shm_iox_root
+            && !root.is_absolute()
+        {
+            bail!("--shm-iox-root must be an absolute path");
+        }
+        if let Some(p) = &raw.shm_iox_prefix
+            && (p.is_empty()
+                || p.len() > 32
+                || !p
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.')))
+        {
+            bail!("--shm-iox-prefix must be 1-32 characters of [A-Za-z0-9._-]");
+        }
+        let shm_max_stream_services = raw.shm_max_stream_services.unwrap_or(4096);
+        if shm_max_stream_services > 1 << 20 {
+            bail!("--shm-max-stream-services must be at most 1048576");
+        }
         Ok(Config {
             listen,
             data_dir: raw.data_dir.unwrap_or_else(|| PathBuf::from("./data")),
@@ -195,6 +237,9 @@ impl RawConfig {
                 Shm::Enabled
             },
             shm_prefix,
+            shm_iox_root: raw.shm_iox_root,
+            shm_iox_prefix: raw.shm_iox_prefix,
+            shm_max_stream_services,
             max_body_bytes,
             request_timeout: Duration::from_millis(timeout),
             max_streams: raw.max_streams.unwrap_or(1_000_000).max(1),
@@ -216,6 +261,9 @@ impl Config {
             auth: None,
             shm: Shm::Disabled,
             shm_prefix: "orientd-test".into(),
+            shm_iox_root: None,
+            shm_iox_prefix: None,
+            shm_max_stream_services: 4096,
             max_body_bytes: orient_wire::DEFAULT_MAX_BODY_BYTES,
             request_timeout: Duration::from_secs(30),
             max_streams: 1_000_000,

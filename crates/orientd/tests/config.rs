@@ -83,6 +83,10 @@ fn bad_values_are_refused() {
         &["--listen", "nowhere"],
         &["--max-body-bytes", "10"],
         &["--shm-prefix", "a/b"],
+        &["--shm-iox-root", "relative/dir"],
+        &["--shm-iox-prefix", "a/b"],
+        &["--shm-iox-prefix", ""],
+        &["--shm-max-stream-services", "2000000"],
         &["--config", "/nonexistent/orientd.toml"],
     ] {
         assert!(parse(args).is_err(), "{args:?}");
@@ -92,4 +96,36 @@ fn bad_values_are_refused() {
     std::fs::write(&bad, "listen = \"127.0.0.1:1\"\nunknown_key = 3\n").unwrap();
     let err = parse(&["--config", bad.to_str().unwrap()]).unwrap_err();
     assert!(format!("{err:#}").contains("unknown"), "{err:#}");
+}
+
+#[test]
+fn shared_memory_settings_reach_the_config() {
+    let c = parse(&[]).unwrap();
+    assert_eq!(
+        (c.shm_iox_root.as_deref(), c.shm_iox_prefix.as_deref()),
+        (None, None)
+    );
+    assert_eq!(c.shm_max_stream_services, 4096);
+    let c = parse(&[
+        "--shm-iox-root",
+        "/run/orientd/iox",
+        "--shm-iox-prefix",
+        "od_",
+        "--shm-max-stream-services",
+        "0",
+    ])
+    .unwrap();
+    assert_eq!(c.shm_iox_root, Some(PathBuf::from("/run/orientd/iox")));
+    assert_eq!(c.shm_iox_prefix.as_deref(), Some("od_"));
+    assert_eq!(c.shm_max_stream_services, 0);
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("o.toml");
+    std::fs::write(
+        &f,
+        "shm_iox_prefix = \"t_\"\nshm_max_stream_services = 10\n",
+    )
+    .unwrap();
+    let c = parse(&["--config", f.to_str().unwrap()]).unwrap();
+    assert_eq!(c.shm_iox_prefix.as_deref(), Some("t_"));
+    assert_eq!(c.shm_max_stream_services, 10);
 }

@@ -379,3 +379,64 @@ pub fn body_config() -> RawStreamConfig {
         ..RawStreamConfig::default()
     }
 }
+
+/// A subscriber on `{prefix}/v1/attitudes` (every stream's updates), with its
+/// event listener.
+pub struct AllClient {
+    pub node: Node<ipc::Service>,
+    pub subscriber: Subscriber<ipc::Service, Attitude, ()>,
+    pub listener: Listener<ipc::Service>,
+}
+
+impl AllClient {
+    /// Opens the service (the daemon creates it at start).
+    pub fn new(iox: &Iox) -> Self {
+        let node = node(iox, "test-all-client");
+        let name = ServiceName::new(&iox.names().attitudes()).unwrap();
+        let listener = node
+            .service_builder(&name)
+            .event()
+            .open()
+            .expect("open the attitudes event service")
+            .listener_builder()
+            .create()
+            .expect("attitudes listener");
+        let subscriber = node
+            .service_builder(&name)
+            .publish_subscribe::<Attitude>()
+            .open()
+            .expect("open the attitudes service")
+            .subscriber_builder()
+            .create()
+            .expect("attitudes subscriber");
+        Self {
+            node,
+            subscriber,
+            listener,
+        }
+    }
+
+    /// Waits on the event until `done` holds for everything received so far
+    /// (passed in arrival order); returns it all.
+    pub fn collect_until(
+        &self,
+        what: &str,
+        mut done: impl FnMut(&[Attitude]) -> bool,
+    ) -> Vec<Attitude> {
+        let start = Instant::now();
+        let mut all = Vec::new();
+        loop {
+            while let Some(a) = self.subscriber.receive().expect("receive attitude") {
+                all.push(*a);
+            }
+            if done(&all) {
+                return all;
+            }
+            assert!(start.elapsed() < TIMEOUT, "timed out waiting for {what}");
+            let _ = self
+                .listener
+                .timed_wait(|_| {}, Duration::from_millis(200))
+                .expect("wait on the attitudes event");
+        }
+    }
+}
