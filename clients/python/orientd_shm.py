@@ -172,8 +172,15 @@ class Client:
         return service.subscriber_builder().create()
 
     def attitude_subscriber(self, shm_key: int, timeout_s: float = 10.0) -> "AttitudeSubscriber":
-        """Opens {prefix}/v1/streams/{shm_key}/attitude (data and event)."""
-        return AttitudeSubscriber(self, shm_key, timeout_s)
+        """Opens {prefix}/v1/streams/{shm_key}/attitude (data and event): one
+        stream, with its latest attitude on joining."""
+        return AttitudeSubscriber(self, f"streams/{shm_key}/attitude", None, timeout_s)
+
+    def all_attitudes_subscriber(self, shm_keys=None, timeout_s: float = 10.0) -> "AttitudeSubscriber":
+        """Opens {prefix}/v1/attitudes (data and event): every stream's updates
+        on one service, no history; keeps only ``shm_keys`` if given."""
+        keys = None if shm_keys is None else set(shm_keys)
+        return AttitudeSubscriber(self, "attitudes", keys, timeout_s)
 
 
 class GyroPublisher:
@@ -224,11 +231,13 @@ class GyroPublisher:
 
 
 class AttitudeSubscriber:
-    """Receives one stream's attitudes, sleeping on its event service."""
+    """Receives attitudes, sleeping on the service's event service."""
 
-    def __init__(self, client: Client, shm_key: int, timeout_s: float):
-        """Opens the stream's services (retrying: they appear with its first update)."""
-        name = client._name(f"streams/{shm_key}/attitude")
+    def __init__(self, client: Client, suffix: str, keys, timeout_s: float):
+        """Opens {prefix}/v1/{suffix} (retrying: a stream's own service appears
+        with its first update); ``keys``: the shm_keys to keep (None: all)."""
+        self.keys = keys
+        name = client._name(suffix)
         node = client.node
         # Listener first: the daemon's wake after handing a new subscriber
         # the history must find it (proto/shm.md, "Late joiners").
@@ -247,7 +256,9 @@ class AttitudeSubscriber:
             sample = self.subscriber.receive()
             if sample is None:
                 return out
-            out.append(sample.payload().contents.to_dict())
+            att = sample.payload().contents
+            if self.keys is None or att.shm_key in self.keys:
+                out.append(att.to_dict())
 
     def wait(self, timeout_s: float = 1.0) -> list:
         """Sleeps on the event (at most timeout_s), then drains."""

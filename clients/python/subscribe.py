@@ -1,8 +1,10 @@
 """Print a stream's attitudes from orientd's shared memory, one JSON line each.
 
-Usage: python subscribe.py --key SHM_KEY [--until-samples N] [--timeout S]
+Usage: python subscribe.py --key SHM_KEY [--all] [--until-samples N] [--timeout S]
 
-Sleeps on the stream's iceoryx2 event (no polling), prints every attitude it
+Subscribes to the stream's own attitude service, or with --all to the one
+service that carries every stream's updates ({prefix}/v1/attitudes, keeping
+only SHM_KEY's). Sleeps on the iceoryx2 event (no polling), prints every attitude it
 receives as a JSON object (see orientd_shm.Attitude.to_dict), and exits 0 once
 one with samples >= N arrived (never, without --until-samples), or 1 after S
 seconds without reaching it.
@@ -20,11 +22,15 @@ def main() -> int:
     """Subscribes and prints until the wanted sample count is seen."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--key", type=int, required=True)
+    p.add_argument("--all", action="store_true", help="use the all-streams service")
     p.add_argument("--until-samples", type=int)
     p.add_argument("--timeout", type=float, default=30.0)
     a = p.parse_args()
     client = orientd_shm.Client("orientd-python-subscriber")
-    sub = client.attitude_subscriber(a.key, timeout_s=a.timeout)
+    if a.all:
+        sub = client.all_attitudes_subscriber([a.key], timeout_s=a.timeout)
+    else:
+        sub = client.attitude_subscriber(a.key, timeout_s=a.timeout)
     print(json.dumps({"subscribed": a.key}), flush=True)
     deadline = time.monotonic() + a.timeout
     while time.monotonic() < deadline:

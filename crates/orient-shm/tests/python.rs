@@ -138,17 +138,32 @@ fn python_publisher_and_subscriber_agree_with_the_engine() {
             .spawn()
             .expect("spawn python")
     };
-    let mut sub = run(
-        "subscribe.py",
-        &[
+    // Two subscribers: on the stream's own service and on the all-streams
+    // one. The latter has no history, so it must be subscribed (it says so on
+    // its first line) before the first batch goes out; the former opens its
+    // service once it appears, with the stream's first update, and gets the
+    // latest attitude as history.
+    let subscribe = |extra: &[&str]| {
+        let mut args: Vec<String> = vec![
             "--key".into(),
             key.to_string(),
             "--until-samples".into(),
             total.to_string(),
             "--timeout".into(),
             TIMEOUT.as_secs().to_string(),
-        ],
-    );
+        ];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let mut child = run("subscribe.py", &args);
+        let lines = BufReader::new(child.stdout.take().unwrap()).lines();
+        (child, lines)
+    };
+    let subscribed = |lines: &mut std::io::Lines<BufReader<std::process::ChildStdout>>| {
+        let first: Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+        assert_eq!(first, json!({ "subscribed": key }));
+    };
+    let mut all = subscribe(&["--all"]);
+    subscribed(&mut all.1);
+    let mut own = subscribe(&[]);
     let publisher = run(
         "publish.py",
         &[
@@ -174,26 +189,36 @@ fn python_publisher_and_subscriber_agree_with_the_engine() {
         assert_eq!(r["accepted"], json!(accepted), "batch {i}: {r}");
     }
 
-    let started = Instant::now();
-    let mut lines = BufReader::new(sub.stdout.take().unwrap()).lines();
-    let mut attitudes = Vec::new();
-    for line in lines.by_ref() {
-        let v: Value = serde_json::from_str(&line.unwrap()).unwrap();
-        if v.get("samples").is_some() {
-            attitudes.push(v);
+    subscribed(&mut own.1);
+    let subs = [own, all];
+    let mut lasts = Vec::new();
+    for (which, (mut child, lines)) in ["own service", "all-streams service"].iter().zip(subs) {
+        let started = Instant::now();
+        let mut attitudes = Vec::new();
+        for line in lines {
+            let v: Value = serde_json::from_str(&line.unwrap()).unwrap();
+            if v.get("samples").is_some() {
+                attitudes.push(v);
+            }
+            assert!(started.elapsed() < TIMEOUT);
         }
-        assert!(started.elapsed() < TIMEOUT);
+        assert!(
+            child.wait().unwrap().success(),
+            "subscribe.py on the {which} did not see the last update"
+        );
+        let samples: Vec<u64> = attitudes
+            .iter()
+            .map(|a| a["samples"].as_u64().unwrap())
+            .collect();
+        assert!(
+            samples.windows(2).all(|w| w[0] < w[1]),
+            "{which}: {samples:?}"
+        );
+        lasts.push(attitudes.pop().unwrap());
     }
-    assert!(
-        sub.wait().unwrap().success(),
-        "subscribe.py did not see the last update"
-    );
-    let samples: Vec<u64> = attitudes
-        .iter()
-        .map(|a| a["samples"].as_u64().unwrap())
-        .collect();
-    assert!(samples.windows(2).all(|w| w[0] < w[1]), "{samples:?}");
-    let last = attitudes.last().unwrap();
+    // Both services carried the same final message.
+    assert_eq!(lasts[0], lasts[1]);
+    let last = &lasts[0];
 
     // Equal to the engine's current state, field by field, bit for bit ...
     let want = expected_message(&d.engine, id);
