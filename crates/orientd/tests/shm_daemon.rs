@@ -1,0 +1,143 @@
+//! The real binary's shared-memory side: `--shm-iox-root`/`--shm-iox-prefix`
+//! reach iceoryx2 (the services appear there and nowhere else), samples
+//! POSTed over HTTP come out on the all-streams attitudes service with the
+//! numbers HTTP answers, and the daemon raised its open-file limit.
+
+mod support;
+
+use iceoryx2::prelude::*;
+use orient_wire::shm::{Attitude, ServiceNames};
+use std::time::{Duration, Instant};
+use support::Orientd;
+
+#[test]
+fn http_updates_come_out_on_the_all_streams_service_of_the_configured_iceoryx2() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("iox");
+    std::fs::create_dir_all(&root).unwrap();
+    let iox_prefix = format!("odt{}_", std::process::id());
+    let prefix = "orientd-shm-daemon";
+    let mut d = Orientd::start(
+        &dir.path().join("data"),
+        &[
+            "--durability",
+            "none",
+            "--shm-prefix",
+            prefix,
+            "--shm-iox-root",
+            root.to_str().unwrap(),
+            "--shm-iox-prefix",
+            &iox_prefix,
+        ],
+    );
+    let mut config = iceoryx2::config::Config::default();
+    config
+        .global
+        .set_root_path(&Path::new(format!("{}/", root.display()).as_bytes()).unwrap());
+    config.global.prefix = FileName::new(iox_prefix.as_bytes()).unwrap();
+    let node = NodeBuilder::new()
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let name = ServiceName::new(&ServiceNames::new(prefix).attitudes()).unwrap();
+    let listener = node
+        .service_builder(&name)
+        .event()
+        .open()
+        .expect("the daemon created its services under the given root and prefix")
+        .listener_builder()
+        .create()
+        .unwrap();
+    let sub = node
+        .service_builder(&name)
+        .publish_subscribe::<Attitude>()
+        .open()
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap();
+    // Under iceoryx2's default root and prefix the services do not exist.
+    let default_node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    assert!(
+        default_node
+            .service_builder(&name)
+            .publish_subscribe::<Attitude>()
+            .open()
+            .is_err()
+    );
+
+    let http = reqwest::blocking::Client::new();
+    let base = d.base();
+    let desc: serde_json::Value = http
+        .put(format!("{base}/v1/streams/imu"))
+        .json(&serde_json::json!({}))
+        .send()
+        .unwrap()
+        .json()
+        .unwrap();
+    let key = desc["shm_key"].as_u64().unwrap();
+    let samples: Vec<_> = (1..=20u64)
+        .map(|k| serde_json::json!({"t_ns": k * 10_000_000, "gyro": [0.1, -0.2, 0.3 * k as f64]}))
+        .collect();
+    let r = http
+        .post(format!("{base}/v1/streams/imu/samples"))
+        .json(&serde_json::json!({ "samples": samples }))
+        .send()
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let start = Instant::now();
+    let got = loop {
+        let mut last = None;
+        while let Some(a) = sub.receive().unwrap() {
+            if a.shm_key == key {
+                last = Some(*a);
+            }
+        }
+        if let Some(a) = last.filter(|a| a.samples == 20) {
+            break a;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "no attitude arrived"
+        );
+        listener
+            .timed_wait(|_| {}, Duration::from_millis(200))
+            .unwrap();
+    };
+    let att: serde_json::Value = http
+        .get(format!("{base}/v1/streams/imu/attitude"))
+        .send()
+        .unwrap()
+        .json()
+        .unwrap();
+    let q: Vec<f64> = serde_json::from_value(att["quaternion"].clone()).unwrap();
+    let m: Vec<Vec<f64>> = serde_json::from_value(att["matrix"].clone()).unwrap();
+    let w: Vec<f64> = serde_json::from_value(att["angular_velocity"].clone()).unwrap();
+    assert_eq!(got.quaternion.to_vec(), q);
+    assert_eq!(got.matrix.to_vec(), m.concat());
+    assert_eq!(got.angular_velocity.to_vec(), w);
+    assert_eq!(Some(got.t_ns), att["t_ns"].as_u64());
+    assert_eq!(got.t_ns, 200_000_000);
+
+    // The soft open-file limit was raised to the hard one.
+    let limits = std::fs::read_to_string(format!("/proc/{}/limits", d.child.id())).unwrap();
+    let line = limits
+        .lines()
+        .find(|l| l.starts_with("Max open files"))
+        .unwrap();
+    let f: Vec<&str> = line.split_whitespace().collect();
+    assert_eq!(f[3], f[4], "soft != hard: {line}");
+    d.sigterm();
+    drop(node);
+    drop(default_node);
+    // iceoryx2's per-prefix management segment stays by design; remove ours.
+    for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
+        if e.file_name().to_string_lossy().starts_with(&iox_prefix) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
