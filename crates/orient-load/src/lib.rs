@@ -17,7 +17,8 @@
 //! Transports: sample batches go through [`transport::Transport`]: HTTP, or
 //! shared memory (`--transport shm`, [`shm`]), where batches are published on
 //! the daemon's iceoryx2 gyro service, outcomes come from its results service,
-//! and freshness is measured by attitude subscribers instead of GET polls.
+//! and freshness is measured by one subscriber of the daemon's all-streams
+//! attitude service instead of GET polls.
 //! Control requests (create, read, metrics) are always HTTP.
 
 pub mod config;
@@ -212,35 +213,16 @@ pub async fn run(config: Config) -> Result<Report, LoadError> {
     };
 
     let shm_on = config.transport == config::TransportKind::Shm;
-    // The shm client's private beacon stream (see `shm`), created before the
-    // fleet so that it is among the daemon's first attitude services.
-    let beacon_id = format!("{}shm-beacon", config.stream_prefix);
-    let beacon = if shm_on {
-        let (d, _) = control
-            .put_stream(&beacon_id, &StreamConfigRequest::default())
-            .await
-            .map_err(|f| LoadError::CreateStream {
-                id: beacon_id.clone(),
-                status: f.status,
-                detail: f.detail,
-            })?;
-        Some(d.shm_key)
-    } else {
-        None
-    };
     let (ledgers, keys) = create_streams(&config, &control).await?;
-    let shm_client = match beacon {
-        Some(b) => {
-            let map = ledgers
-                .iter()
-                .zip(&keys)
-                .map(|((_, l), &k)| (l.id.clone(), k))
-                .collect();
-            let s = config.shm.clone();
-            let (batch, timeout) = (config.batch, config.timeout);
-            let c = tokio::task::spawn_blocking(move || {
-                shm::ShmClient::start(&s, map, b, batch, timeout)
-            })
+    let shm_client = if shm_on {
+        let map = ledgers
+            .iter()
+            .zip(&keys)
+            .map(|((_, l), &k)| (l.id.clone(), k))
+            .collect();
+        let s = config.shm.clone();
+        let (batch, timeout) = (config.batch, config.timeout);
+        let c = tokio::task::spawn_blocking(move || shm::ShmClient::start(&s, map, batch, timeout))
             .await
             .map_err(|e| LoadError::Daemon {
                 what: "starting the shm client".into(),
@@ -250,9 +232,9 @@ pub async fn run(config: Config) -> Result<Report, LoadError> {
                 what: "shared memory".into(),
                 detail,
             })?;
-            Some(Arc::new(c))
-        }
-        None => None,
+        Some(Arc::new(c))
+    } else {
+        None
     };
 
     // Freshness: watch `freshness_streams` streams spread over the fleet.
@@ -272,14 +254,8 @@ pub async fn run(config: Config) -> Result<Report, LoadError> {
     let mut readers = JoinSet::new();
     if shm_on {
         if !watched.is_empty() {
-            // A stream's attitude service appears with its first update:
-            // cause one (a no-op body patch) so the readers can subscribe now.
-            for &i in &watched {
-                control
-                    .touch_body(&ledgers[i].1.id)
-                    .await
-                    .map_err(|f| control_error(&config, "PATCH /v1/streams/{id}/body", f))?;
-            }
+            // One subscription to the all-streams attitude service (it exists
+            // from daemon start), filtered by the watched streams' keys.
             let w: Vec<shm::Watched> = watched
                 .iter()
                 .map(|&index| shm::Watched {
@@ -347,15 +323,9 @@ pub async fn run(config: Config) -> Result<Report, LoadError> {
     }
     let elapsed = start.elapsed();
     let cpu1 = CpuSample::now();
-    let mut beacon_counts = (0, 0);
     if let Some(c) = shm_client {
         // Every sender is done, so nothing is in flight: the thread ends soon.
-        beacon_counts = tokio::task::spawn_blocking(move || {
-            c.shutdown();
-            c.beacon_accepted()
-        })
-        .await
-        .unwrap_or_default();
+        let _ = tokio::task::spawn_blocking(move || c.shutdown()).await;
     }
 
     // Let the readers see the last batches (at most 2 s), then stop them.
@@ -415,9 +385,6 @@ pub async fn run(config: Config) -> Result<Report, LoadError> {
             let _ = control.delete_stream(&l.id).await;
         }
     }
-    if beacon.is_some() {
-        let _ = control.delete_stream(&beacon_id).await;
-    }
 
     let sent: u64 = ledgers.iter().map(|(_, l)| l.sent).sum();
     let accepted: u64 = ledgers.iter().map(|(_, l)| l.accepted).sum();
@@ -426,12 +393,6 @@ pub async fn run(config: Config) -> Result<Report, LoadError> {
         (Some(b), Some(a)) => Some(scrape::figures_for(b, a, transport_name(&config))),
         _ => None,
     };
-    // The shm beacon's samples are the harness's own, not the run's.
-    let daemon = daemon.map(|mut d| {
-        d.batches_accepted -= beacon_counts.0 as f64;
-        d.samples_accepted -= beacon_counts.1 as f64;
-        d
-    });
     let mut run_failures = Vec::new();
     if sent != accepted + rejected {
         run_failures.push(format!(

@@ -1,24 +1,25 @@
 //! The shared-memory sample transport (`--transport shm`, proto/shm.md): gyro
 //! batches are published on `{prefix}/v1/gyro`, outcomes read from
-//! `{prefix}/v1/gyro/results`, and freshness measured by attitude subscribers.
+//! `{prefix}/v1/gyro/results`, and freshness measured by a subscriber of the
+//! all-streams attitude service `{prefix}/v1/attitudes`.
 //!
 //! iceoryx2 `ipc` ports are `!Send`, so they live on their own threads:
 //! [`ShmClient`] owns one thread that publishes and collects results; the
 //! async senders hand it batches through a channel and get each outcome back
 //! on a oneshot. [`freshness`] runs on a blocking thread of its own.
 //!
-//! Waking without polling: the daemon publishes results without an event, but
-//! it publishes every batch's result *before* it notifies the attitude events
-//! of the batches it just applied (one pass: drain, results, then attitudes).
-//! So after each round of batches the client thread publishes one tiny valid
-//! batch to a private *beacon* stream and sleeps on the beacon's attitude
-//! listener: when it wakes, the results of every batch published before the
-//! beacon are already in the results subscriber. Waits have a timeout (wake-ups
-//! are hints; results are drained after every wake-up, timeout or not).
+//! Waking without polling: after each pass in which it handled gyro batches,
+//! the daemon notifies the event service of the results service's name (after
+//! publishing the pass's results and attitudes). The client thread sleeps on a
+//! listener of that event; waits have a timeout (wake-ups are hints: results
+//! are drained after every wake-up, timeout or not).
+//!
+//! Freshness uses one subscription for the whole fleet, not one per watched
+//! stream: the per-stream attitude services exist only for a limited number of
+//! streams and each costs file descriptors in every process that opens it.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -141,9 +142,8 @@ struct Cmd {
 }
 
 /// The shared-memory client: one thread with the publisher, the results
-/// subscriber and the beacon listener. Cheap to share (`Arc`).
+/// subscriber and the results listener. Cheap to share (`Arc`).
 pub struct ShmClient {
-    beacon_accepted: std::sync::Arc<(AtomicU64, AtomicU64)>,
     tx: std::sync::Mutex<Option<mpsc::Sender<Cmd>>>,
     keys: HashMap<String, u64>,
     thread: std::sync::Mutex<Option<std::thread::JoinHandle<()>>>,
@@ -159,26 +159,22 @@ impl std::fmt::Debug for ShmClient {
 
 impl ShmClient {
     /// Starts the client thread and waits until its ports are open.
-    /// `keys`: stream id → `shm_key`; `beacon`: the beacon stream's key (a
-    /// stream the harness created for itself, never sent anything else).
+    /// `keys`: stream id → `shm_key`.
     pub fn start(
         settings: &ShmSettings,
         keys: HashMap<String, u64>,
-        beacon: u64,
         max_batch: usize,
         timeout: Duration,
     ) -> Res<Self> {
         let (tx, rx) = mpsc::channel();
         let (ready_tx, ready_rx) = mpsc::channel();
         let s = settings.clone();
-        let counts = std::sync::Arc::new((AtomicU64::new(0), AtomicU64::new(0)));
-        let c = counts.clone();
         let thread = std::thread::Builder::new()
             .name("orient-load-shm".into())
-            .spawn(move || match Ports::open(&s, beacon, max_batch) {
+            .spawn(move || match Ports::open(&s, max_batch) {
                 Ok(p) => {
                     let _ = ready_tx.send(Ok(()));
-                    p.run(&rx, timeout, &c);
+                    p.run(&rx, timeout);
                 }
                 Err(e) => {
                     let _ = ready_tx.send(Err(e));
@@ -187,7 +183,6 @@ impl ShmClient {
             .map_err(|e| format!("spawning the shm thread: {e}"))?;
         match ready_rx.recv() {
             Ok(Ok(())) => Ok(Self {
-                beacon_accepted: counts,
                 tx: std::sync::Mutex::new(Some(tx)),
                 keys,
                 thread: std::sync::Mutex::new(Some(thread)),
@@ -230,16 +225,6 @@ impl ShmClient {
         })
     }
 
-    /// Batches and samples of the beacon stream the daemon accepted (so far;
-    /// final after [`Self::shutdown`]): they are in the daemon's `/metrics`
-    /// but not the run's.
-    pub fn beacon_accepted(&self) -> (u64, u64) {
-        (
-            self.beacon_accepted.0.load(Ordering::Relaxed),
-            self.beacon_accepted.1.load(Ordering::Relaxed),
-        )
-    }
-
     /// Stops the thread (after the batches it holds are answered or timed out).
     pub fn shutdown(&self) {
         if let Ok(mut g) = self.tx.lock() {
@@ -262,9 +247,8 @@ struct Ports {
     publisher: iceoryx2::port::publisher::Publisher<ipc::Service, [GyroSample], GyroBatchHeader>,
     notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
     results: iceoryx2::port::subscriber::Subscriber<ipc::Service, IngestResult, ()>,
-    beacon_listener: iceoryx2::port::listener::Listener<ipc::Service>,
-    beacon: u64,
-    beacon_t: u64,
+    /// Notified by the daemon after each pass that handled gyro batches.
+    results_listener: iceoryx2::port::listener::Listener<ipc::Service>,
 }
 
 struct InFlight {
@@ -273,11 +257,8 @@ struct InFlight {
     deadline: Instant,
 }
 
-/// `batch_seq` of beacon batches: their own range, never matched to a command.
-const BEACON_SEQ: u64 = 1 << 63;
-
 impl Ports {
-    fn open(s: &ShmSettings, beacon: u64, max_batch: usize) -> Res<Self> {
+    fn open(s: &ShmSettings, max_batch: usize) -> Res<Self> {
         let node = node(s, "orient-load")?;
         let names = ServiceNames::new(&s.prefix);
         let gyro = service_name(&names.gyro())?;
@@ -301,57 +282,40 @@ impl Ports {
         .notifier_builder()
         .create()
         .map_err(|e| format!("gyro notifier: {e:?}"))?;
+        let results_name = service_name(&names.results())?;
+        // The daemon notifies this after publishing a pass's results.
+        let results_listener = eventually("the results event service", deadline, || {
+            node.service_builder(&results_name).event().open()
+        })?
+        .listener_builder()
+        .create()
+        .map_err(|e| format!("results listener: {e:?}"))?;
         let results = eventually(&names.results(), deadline, || {
-            node.service_builder(&service_name(&names.results()).expect("valid name"))
+            node.service_builder(&results_name)
                 .publish_subscribe::<IngestResult>()
                 .open()
         })?
         .subscriber_builder()
         .create()
         .map_err(|e| format!("results subscriber: {e:?}"))?;
-        let mut beacon_t = 0;
-        // The beacon's attitude service appears with its first update, which
-        // we cause ourselves.
-        let _ = send_beacon(&publisher, &notifier, beacon, &mut beacon_t);
-        let att = service_name(&names.attitude(beacon))?;
-        let beacon_listener = eventually(
-            "the beacon's attitude event service (the daemon opens it on the beacon's first \
-             sample; it may have refused to: see its log and max_attitude_services)",
-            deadline,
-            || node.service_builder(&att).event().open(),
-        )?
-        .listener_builder()
-        .create()
-        .map_err(|e| format!("beacon listener: {e:?}"))?;
         Ok(Self {
             _node: node,
             publisher,
             notifier,
             results,
-            beacon_listener,
-            beacon,
-            beacon_t,
+            results_listener,
         })
     }
 
     /// Serves commands until the channel closes.
-    fn run(mut self, rx: &mpsc::Receiver<Cmd>, timeout: Duration, counts: &(AtomicU64, AtomicU64)) {
+    fn run(self, rx: &mpsc::Receiver<Cmd>, timeout: Duration) {
         let mut queue: Vec<Cmd> = Vec::new();
-        // Beacon batches delivered whose result has not come yet (the first
-        // one was sent while opening).
-        let mut beacons_out: u64 = 1;
-        let mut closed_at: Option<Instant> = None;
         let mut inflight: HashMap<u64, InFlight> = HashMap::new();
         let mut seq: u64 = 0;
         let mut open = true;
         loop {
             if !open && queue.is_empty() && inflight.is_empty() {
-                // Wait a little for the last beacons' results, for the counts.
-                let t = *closed_at.get_or_insert_with(Instant::now);
-                if beacons_out == 0 || t.elapsed() > Duration::from_secs(1) {
-                    break;
-                }
-                let _ = self.beacon_listener.timed_wait(|_| {}, WAIT);
+                break;
             }
             if open && queue.is_empty() && inflight.is_empty() {
                 match rx.recv() {
@@ -398,34 +362,18 @@ impl Ports {
             queue = undelivered;
             if published > 0 {
                 let _ = self.notifier.notify();
-                if let Ok(true) = send_beacon(
-                    &self.publisher,
-                    &self.notifier,
-                    self.beacon,
-                    &mut self.beacon_t,
-                ) {
-                    beacons_out += 1;
-                }
             }
-            // Sleep on the beacon's attitude event (or retry soon if the
-            // daemon's buffer was full), then drain the results.
+            // Sleep on the results event (or retry soon if the daemon's
+            // buffer was full), then drain the results.
             if !inflight.is_empty() || !queue.is_empty() {
                 let wait = if queue.is_empty() { WAIT } else { RETRY };
-                if self.beacon_listener.timed_wait(|_| {}, wait).is_err() {
+                if self.results_listener.timed_wait(|_| {}, wait).is_err() {
                     std::thread::sleep(RETRY);
                 }
             }
             loop {
                 match self.results.receive() {
                     Ok(Some(r)) => {
-                        if r.shm_key == self.beacon && r.batch_seq >= BEACON_SEQ {
-                            beacons_out = beacons_out.saturating_sub(1);
-                            if r.status == STATUS_ACCEPTED {
-                                counts.0.fetch_add(1, Ordering::Relaxed);
-                                counts.1.fetch_add(r.accepted, Ordering::Relaxed);
-                            }
-                            continue;
-                        }
                         if let Some(f) = inflight.get(&r.batch_seq)
                             && f.shm_key == r.shm_key
                             && let Some(f) = inflight.remove(&r.batch_seq)
@@ -470,27 +418,6 @@ fn send(
     Ok(n > 0)
 }
 
-/// One sample on the beacon stream (time always increasing, zero rate).
-fn send_beacon(
-    publisher: &iceoryx2::port::publisher::Publisher<ipc::Service, [GyroSample], GyroBatchHeader>,
-    notifier: &iceoryx2::port::notifier::Notifier<ipc::Service>,
-    beacon: u64,
-    t: &mut u64,
-) -> Res<bool> {
-    *t += 1_000;
-    let ok = send(
-        publisher,
-        beacon,
-        BEACON_SEQ + *t,
-        &[GyroSample {
-            t_ns: *t,
-            gyro: [0.0; 3],
-        }],
-    )?;
-    let _ = notifier.notify();
-    Ok(ok)
-}
-
 /// One watched stream: its index in the fleet and `shm_key`.
 #[derive(Debug, Clone, Copy)]
 pub struct Watched {
@@ -500,12 +427,17 @@ pub struct Watched {
     pub shm_key: u64,
 }
 
+/// The subscriber's buffer on `{prefix}/v1/attitudes` (capped by the
+/// service's maximum): every update of every stream goes through it.
+const ATTITUDES_BUFFER: usize = 1024;
+
 /// Freshness over shared memory, on the calling (blocking) thread: subscribes
-/// to the attitudes of `watched` streams (listener first, then subscriber, as
-/// proto/shm.md says), sleeps on a WaitSet of their listeners and, for every
-/// attitude received, calls `seen(index, samples, now)`. Runs until `stop()`
-/// (checked after every wake-up or timeout). `ready` is called once all
-/// subscriptions are open. Returns the number of errors.
+/// once to the all-streams attitude service `{prefix}/v1/attitudes` (listener
+/// first, then subscriber, as proto/shm.md says), sleeps on its listener and,
+/// for every attitude received of a `watched` stream (matched by `shm_key`;
+/// other streams' are ignored), calls `seen(index, samples, now)`. Runs until
+/// `stop()` (checked after every wake-up or timeout). `ready` is called once
+/// subscribed. Returns the number of errors (failed waits and receives).
 pub fn freshness(
     settings: &ShmSettings,
     watched: &[Watched],
@@ -515,64 +447,60 @@ pub fn freshness(
 ) -> Res<u64> {
     let node = node(settings, "orient-load-fresh")?;
     let names = ServiceNames::new(&settings.prefix);
+    let all = names.attitudes();
+    let name = service_name(&all)?;
     let deadline = Instant::now() + OPEN_TIMEOUT;
-    let mut ports = Vec::new();
-    for w in watched {
-        let name = service_name(&names.attitude(w.shm_key))?;
-        let listener = eventually(&names.attitude(w.shm_key), deadline, || {
-            node.service_builder(&name).event().open()
-        })?
-        .listener_builder()
-        .create()
-        .map_err(|e| format!("attitude listener: {e:?}"))?;
-        let sub = eventually(&names.attitude(w.shm_key), deadline, || {
-            node.service_builder(&name)
-                .publish_subscribe::<Attitude>()
-                .open()
-        })?
+    let index: HashMap<u64, usize> = watched.iter().map(|w| (w.shm_key, w.index)).collect();
+    let listener = eventually(&format!("the {all} event service"), deadline, || {
+        node.service_builder(&name).event().open()
+    })?
+    .listener_builder()
+    .create()
+    .map_err(|e| format!("attitudes listener: {e:?}"))?;
+    let service = eventually(&all, deadline, || {
+        node.service_builder(&name)
+            .publish_subscribe::<Attitude>()
+            .open()
+    })?;
+    let buffer = ATTITUDES_BUFFER.min(service.static_config().subscriber_max_buffer_size());
+    let sub = service
         .subscriber_builder()
+        .buffer_size(buffer)
         .create()
-        .map_err(|e| format!("attitude subscriber: {e:?}"))?;
-        ports.push((w.index, listener, sub));
-    }
-    let waitset = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| format!("WaitSet: {e:?}"))?;
-    let mut guards = Vec::new();
-    for (_, l, _) in &ports {
-        guards.push(
-            waitset
-                .attach_notification(l)
-                .map_err(|e| format!("attaching a listener: {e:?}"))?,
-        );
-    }
+        .map_err(|e| format!("attitudes subscriber: {e:?}"))?;
     ready();
     let mut errors = 0;
+    // A full buffer's worth received: more may be waiting, receive again
+    // (with a fresh `now`) before sleeping.
+    let mut more = false;
     while !stop() {
-        if waitset
-            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, WAIT)
-            .is_err()
-        {
+        if !more && listener.timed_wait(|_| {}, WAIT).is_err() {
             errors += 1;
             std::thread::sleep(RETRY);
         }
+        more = false;
         let now = Instant::now();
-        for (index, l, sub) in &ports {
-            let _ = l.try_wait(|_| {});
-            loop {
-                match sub.receive() {
-                    Ok(Some(a)) => seen(*index, a.samples, now),
-                    Ok(None) => break,
-                    Err(_) => {
-                        errors += 1;
+        let mut n = 0;
+        loop {
+            match sub.receive() {
+                Ok(Some(a)) => {
+                    if let Some(&i) = index.get(&a.shm_key) {
+                        seen(i, a.samples, now);
+                    }
+                    n += 1;
+                    if n >= buffer {
+                        more = true;
                         break;
                     }
+                }
+                Ok(None) => break,
+                Err(_) => {
+                    errors += 1;
+                    break;
                 }
             }
         }
     }
-    drop(guards);
     Ok(errors)
 }
 

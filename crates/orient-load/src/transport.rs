@@ -359,20 +359,6 @@ impl Control {
         Ok((d, status == StatusCode::CREATED))
     }
 
-    /// `PATCH /v1/streams/{id}/body` with `{}`: changes nothing, but is an
-    /// update, so the daemon publishes the stream's attitude on shared memory
-    /// (which creates the stream's attitude service before its first sample).
-    pub async fn touch_body(&self, id: &str) -> Result<(), HttpFailure> {
-        let r = self
-            .client
-            .patch(format!("{}/v1/streams/{id}/body", self.url))
-            .json(&serde_json::json!({}))
-            .send()
-            .await
-            .map_err(|e| HttpFailure::transport(&e))?;
-        success(r).await
-    }
-
     /// `DELETE /v1/streams/{id}`.
     pub async fn delete_stream(&self, id: &str) -> Result<(), HttpFailure> {
         let r = self
