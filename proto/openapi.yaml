@@ -88,8 +88,12 @@ paths:
             The metrics, among them `orientd_samples_accepted_total{transport}`,
             `orientd_samples_rejected_total{transport,reason}`,
             `orientd_batches_accepted_total`, `orientd_batch_latency_seconds`,
-            `orientd_streams`, `orientd_ws_clients` and
-            `orientd_http_responses_total{status}`.
+            `orientd_streams`, `orientd_ws_clients`,
+            `orientd_http_responses_total{status}` and, with shared memory on,
+            `orientd_shm_attitudes_multiplexed_total` (all-streams service),
+            `orientd_shm_attitudes_published_total` (per-stream services),
+            `orientd_shm_attitudes_refused_total`, `orientd_shm_attitude_errors_total`,
+            `orientd_shm_stream_services` and `orientd_shm_stream_services_limit`.
           content:
             application/openmetrics-text:
               schema:

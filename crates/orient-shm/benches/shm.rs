@@ -7,7 +7,7 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use common::{AttitudeClient, Daemon, GyroClient, Iox, node};
+use common::{AllClient, AttitudeClient, Daemon, GyroClient, Iox, node};
 use iceoryx2::prelude::*;
 use orient_engine::{RawStreamConfig, Sample};
 use orient_wire::shm::{Attitude, GyroBatchHeader, GyroSample};
@@ -63,26 +63,34 @@ fn report(name: &str, mut v: Vec<Duration>) {
     );
 }
 
-fn daemon_latency(n: usize) -> Vec<Duration> {
+/// Publish one sample, wait (on the event) for the attitude it causes: on the
+/// stream's own service, or (`all`) on the all-streams service.
+fn daemon_latency(n: usize, all: bool) -> Vec<Duration> {
     let iox = Iox::new("bench-lat");
     let d = Daemon::start(&iox);
     let key = d.create("lat", &RawStreamConfig::default());
     let client = GyroClient::new(&iox, 1);
+    let everyone = all.then(|| AllClient::new(&iox));
     client.send(key, 1, &samples(1, 1));
-    let sub = AttitudeClient::new(&iox, key);
-    sub.wait_for("warm-up", |a| a.samples == 1);
+    let own = AttitudeClient::new(&iox, key);
+    own.wait_for("warm-up", |a| a.samples == 1);
+    let (subscriber, listener) = match &everyone {
+        Some(c) => (&c.subscriber, &c.listener),
+        None => (&own.subscriber, &own.listener),
+    };
+    while subscriber.receive().unwrap().is_some() {}
     let mut out = Vec::with_capacity(n);
     for k in 0..n as u64 {
         let want = k + 2;
         let start = Instant::now();
         client.send(key, want, &samples(want * 1000, 1));
         'wait: loop {
-            while let Some(a) = sub.subscriber.receive().unwrap() {
+            while let Some(a) = subscriber.receive().unwrap() {
                 if a.samples == want {
                     break 'wait;
                 }
             }
-            sub.listener.blocking_wait(|_| {}).unwrap();
+            listener.blocking_wait(|_| {}).unwrap();
         }
         out.push(start.elapsed());
     }
@@ -234,6 +242,10 @@ fn main() {
     }
     let n = 10_000;
     report("bare iceoryx2 ping-pong (baseline)", baseline_latency(n));
-    report("orientd publish -> attitude", daemon_latency(n));
+    report("orientd publish -> attitude", daemon_latency(n, false));
+    report(
+        "orientd ... -> all-streams service",
+        daemon_latency(n, true),
+    );
     report("bare iceoryx2 ping-pong (again)", baseline_latency(n));
 }

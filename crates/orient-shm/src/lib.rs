@@ -50,7 +50,7 @@ pub use orient_wire::shm::ServiceNames;
 pub use sink::ShmSink;
 pub use stats::{ShmHooks, ShmStats, UNKNOWN_STREAM};
 pub use worker::{
-    FILES_PER_STREAM_SERVICE, PendingShm, ShmHandle, attitude_service_limit, prepare,
+    FILES_PER_STREAM_SERVICE, PendingShm, ShmHandle, StatsReader, attitude_service_limit, prepare,
 };
 
 // The daemon keeps these in its shared state and moves them between threads.

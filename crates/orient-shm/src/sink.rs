@@ -67,7 +67,7 @@ pub(crate) struct Shared {
     pub wake: Notifier<ipc_threadsafe::Service>,
     /// Set by shutdown; the thread exits at its next wake.
     pub stop: AtomicBool,
-    pub counters: Counters,
+    pub counters: std::sync::Arc<Counters>,
 }
 
 impl std::fmt::Debug for Shared {

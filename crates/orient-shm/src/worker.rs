@@ -112,7 +112,7 @@ pub fn prepare(config: ShmConfig) -> Result<(Arc<dyn orient_engine::Sink>, Pendi
         wake_armed: std::sync::atomic::AtomicBool::new(false),
         wake,
         stop: std::sync::atomic::AtomicBool::new(false),
-        counters: stats::Counters::default(),
+        counters: Arc::new(stats::Counters::default()),
     });
     let sink = Arc::new(ShmSink {
         shared: shared.clone(),
@@ -192,6 +192,24 @@ impl PendingShm {
     }
 }
 
+/// Reads the adapter's totals ([`ShmHandle::stats_reader`]); cheap to clone.
+#[derive(Clone)]
+pub struct StatsReader(Arc<stats::Counters>);
+
+impl StatsReader {
+    /// Totals since start (after shutdown: the final ones).
+    #[must_use]
+    pub fn stats(&self) -> ShmStats {
+        self.0.snapshot()
+    }
+}
+
+impl std::fmt::Debug for StatsReader {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_tuple("StatsReader").finish_non_exhaustive()
+    }
+}
+
 /// The running adapter. [`ShmHandle::shutdown`] (or drop) stops and joins the thread.
 pub struct ShmHandle {
     shared: Arc<Shared>,
@@ -212,6 +230,13 @@ impl ShmHandle {
     #[must_use]
     pub fn stats(&self) -> ShmStats {
         self.shared.counters.snapshot()
+    }
+
+    /// A handle on the totals alone (for a metrics exporter that reads them
+    /// at scrape time); it keeps no iceoryx2 resource alive.
+    #[must_use]
+    pub fn stats_reader(&self) -> StatsReader {
+        StatsReader(self.shared.counters.clone())
     }
 
     /// Stops the thread (its services close when it exits) and waits for it.

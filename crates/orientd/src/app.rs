@@ -111,6 +111,7 @@ impl App {
                 let h = p
                     .start(engine.clone(), Arc::new(ShmMetrics(metrics.clone())))
                     .map_err(|e| anyhow::anyhow!("starting the shared-memory thread: {e}"))?;
+                metrics.set_shm(h.stats_reader());
                 tracing::info!(prefix = %config.shm_prefix, "shared-memory services open");
                 Some(h)
             }

@@ -7,6 +7,7 @@ use prometheus_client::metrics::family::Family;
 use prometheus_client::metrics::gauge::Gauge;
 use prometheus_client::metrics::histogram::{Histogram, exponential_buckets};
 use prometheus_client::registry::Registry;
+use std::sync::{Arc, OnceLock};
 
 /// Labels of the rejection counter.
 #[derive(Debug, Clone, Hash, PartialEq, Eq, EncodeLabelSet)]
@@ -58,6 +59,87 @@ pub struct Metrics {
     pub responses: Family<StatusLabels, Counter>,
     accepted_http: Counter,
     batches_http: Counter,
+    /// Where the shared-memory totals come from, once the adapter runs.
+    shm: Arc<OnceLock<orient_shm::StatsReader>>,
+}
+
+/// Exports the shared-memory adapter's own totals at scrape time.
+#[derive(Debug)]
+struct ShmCollector(Arc<OnceLock<orient_shm::StatsReader>>);
+
+impl prometheus_client::collector::Collector for ShmCollector {
+    fn encode(
+        &self,
+        mut encoder: prometheus_client::encoding::DescriptorEncoder,
+    ) -> Result<(), std::fmt::Error> {
+        use prometheus_client::encoding::EncodeMetric;
+        use prometheus_client::metrics::counter::ConstCounter;
+        use prometheus_client::metrics::gauge::ConstGauge;
+        let Some(reader) = self.0.get() else {
+            return Ok(());
+        };
+        let s = reader.stats();
+        let mut counter = |name: &str, help: &str, v: u64| -> Result<(), std::fmt::Error> {
+            let c = ConstCounter::new(v);
+            c.encode(encoder.encode_descriptor(name, help, None, c.metric_type())?)
+        };
+        counter(
+            "shm_attitudes_published",
+            "Attitudes published on streams' own shared-memory services",
+            s.attitudes_published,
+        )?;
+        counter(
+            "shm_attitudes_multiplexed",
+            "Attitudes published on the all-streams shared-memory service",
+            s.attitudes_multiplexed,
+        )?;
+        counter(
+            "shm_attitudes_coalesced",
+            "Updates folded into a later one because the shared-memory outbox was full",
+            s.attitudes_coalesced,
+        )?;
+        counter(
+            "shm_attitudes_refused",
+            "Updates without a per-stream service because the limit of such services was reached",
+            s.attitude_refused,
+        )?;
+        counter(
+            "shm_attitude_errors",
+            "Failures to open a shared-memory attitude service or to publish on one",
+            s.attitude_errors,
+        )?;
+        counter(
+            "shm_results_published",
+            "Ingest results published on shared memory",
+            s.results_published,
+        )?;
+        counter(
+            "shm_dead_nodes_cleaned",
+            "Dead iceoryx2 nodes removed",
+            s.dead_nodes_cleaned,
+        )?;
+        counter(
+            "shm_receive_errors",
+            "Errors receiving from the shared-memory gyro service",
+            s.receive_errors,
+        )?;
+        for (name, help, v) in [
+            (
+                "shm_stream_services",
+                "Streams with a shared-memory attitude service of their own",
+                s.attitude_services,
+            ),
+            (
+                "shm_stream_services_limit",
+                "Most streams with a shared-memory attitude service of their own",
+                s.attitude_services_limit,
+            ),
+        ] {
+            let g = ConstGauge::new(i64::try_from(v).unwrap_or(i64::MAX));
+            g.encode(encoder.encode_descriptor(name, help, None, g.metric_type())?)?;
+        }
+        Ok(())
+    }
 }
 
 impl Default for Metrics {
@@ -131,6 +213,8 @@ impl Metrics {
         };
         let accepted_http = accepted.get_or_create(&http).clone();
         let batches_http = batches.get_or_create(&http).clone();
+        let shm = Arc::new(OnceLock::new());
+        registry.register_collector(Box::new(ShmCollector(shm.clone())));
         Self {
             registry,
             accepted,
@@ -146,7 +230,13 @@ impl Metrics {
             responses,
             accepted_http,
             batches_http,
+            shm,
         }
+    }
+
+    /// Exports the shared-memory adapter's totals from now on.
+    pub fn set_shm(&self, reader: orient_shm::StatsReader) {
+        let _ = self.shm.set(reader);
     }
 
     /// Counts an accepted HTTP batch of `n` samples.

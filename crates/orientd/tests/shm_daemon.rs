@@ -1,7 +1,8 @@
 //! The real binary's shared-memory side: `--shm-iox-root`/`--shm-iox-prefix`
 //! reach iceoryx2 (the services appear there and nowhere else), samples
 //! POSTed over HTTP come out on the all-streams attitudes service with the
-//! numbers HTTP answers, and the daemon raised its open-file limit.
+//! numbers HTTP answers, /metrics has the adapter's totals, and the daemon
+//! raised its open-file limit.
 
 mod support;
 
@@ -122,6 +123,37 @@ fn http_updates_come_out_on_the_all_streams_service_of_the_configured_iceoryx2()
     assert_eq!(got.angular_velocity.to_vec(), w);
     assert_eq!(Some(got.t_ns), att["t_ns"].as_u64());
     assert_eq!(got.t_ns, 200_000_000);
+
+    // /metrics exports the adapter's own totals (the stream's own service is
+    // opened just after its first update went out on the all-streams one).
+    let value = |metrics: &str, name: &str| -> f64 {
+        metrics
+            .lines()
+            .find_map(|l| l.strip_prefix(name)?.strip_prefix(' ')?.parse().ok())
+            .unwrap_or_else(|| panic!("{name} missing from /metrics:\n{metrics}"))
+    };
+    let start = Instant::now();
+    let metrics = loop {
+        let m = http
+            .get(format!("{base}/metrics"))
+            .send()
+            .unwrap()
+            .text()
+            .unwrap();
+        if value(&m, "orientd_shm_stream_services") == 1.0 {
+            break m;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "no stream service:\n{m}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let value = |name: &str| value(&metrics, name);
+    assert!(value("orientd_shm_attitudes_multiplexed_total") >= 1.0);
+    assert!(value("orientd_shm_attitudes_published_total") >= 1.0);
+    assert!(value("orientd_shm_stream_services_limit") >= 1.0);
+    assert_eq!(value("orientd_shm_attitude_errors_total"), 0.0);
 
     // The soft open-file limit was raised to the hard one.
     let limits = std::fs::read_to_string(format!("/proc/{}/limits", d.child.id())).unwrap();
