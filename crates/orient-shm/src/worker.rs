@@ -39,19 +39,20 @@ type S = ipc::Service;
 /// input cannot starve attitude publishing.
 const BATCHES_PER_PASS: usize = 256;
 
-/// Time per pass spent opening streams' own attitude services (an open costs
-/// file-system work, up to milliseconds): the rest wait for later passes, so
-/// thousands of new streams never stall ingest.
-const OPEN_BUDGET: Duration = Duration::from_millis(2);
+/// Per-stream attitude services are opened on a thread of their own (an open
+/// is file-system work: about a millisecond on an idle machine, tens under
+/// load), so thousands of new streams never stall ingest; their ports are
+/// `ipc_threadsafe` so that they can be handed over.
+type TS = ipc_threadsafe::Service;
 
 /// Longest wait before retrying a stream whose attitude service failed to open
 /// (the wait doubles from `cleanup_interval` on each failure).
 const MAX_RETRY: Duration = Duration::from_secs(60);
 
 /// Open files one stream's attitude services cost the daemon (measured with
-/// iceoryx2 0.10: about 5 — the publish-subscribe and event services' dynamic
-/// segments and port tags, the data segment — rounded up for slack).
-pub const FILES_PER_STREAM_SERVICE: u64 = 6;
+/// iceoryx2 0.10: 6.8 per stream at 621 streams — the publish-subscribe and
+/// event services' dynamic segments and port tags, the data segment).
+pub const FILES_PER_STREAM_SERVICE: u64 = 7;
 
 /// The most streams that get an attitude service of their own: `configured`,
 /// lowered so that their files fit in `open_files_limit` with a quarter of it
@@ -264,12 +265,66 @@ impl Drop for ShmHandle {
 
 /// One stream's attitude ports.
 struct StreamPorts {
-    factory: PubSubFactory<S, Attitude, ()>,
-    publisher: Publisher<S, Attitude, ()>,
-    notifier: Notifier<S>,
+    factory: PubSubFactory<TS, Attitude, ()>,
+    publisher: Publisher<TS, Attitude, ()>,
+    notifier: Notifier<TS>,
     /// Fingerprint of the subscriber set at the last tick (a change means a
     /// newcomer to hand the history to and wake, or a leaver).
     subscribers_seen: u128,
+}
+
+/// The thread that opens per-stream attitude services: takes `shm_key`s,
+/// answers with the opened ports (or the error) and wakes the worker.
+/// Stops when the worker drops its request sender, or at shutdown.
+struct Opener {
+    requests: std::sync::mpsc::Sender<u64>,
+    replies: std::sync::mpsc::Receiver<(u64, Result<StreamPorts, ShmError>)>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Opener {
+    fn start(settings: &Settings, shared: Arc<Shared>) -> Result<Self, ShmError> {
+        let node = node_builder(settings, "orientd-opener")?
+            .create::<TS>()
+            .map_err(|e| ShmError::iox("create the opener's iceoryx2 node", e))?;
+        let (requests, rx) = std::sync::mpsc::channel::<u64>();
+        let (tx, replies) = std::sync::mpsc::channel();
+        let names = ServiceNames::new(&settings.raw.prefix);
+        let settings = settings.clone();
+        let thread = std::thread::Builder::new()
+            .name("orientd-shm-open".into())
+            .spawn(move || {
+                while let Ok(key) = rx.recv() {
+                    if shared.stop.load(Ordering::Acquire) {
+                        break;
+                    }
+                    let opened = open_stream(&node, &names, &settings, key);
+                    if tx.send((key, opened)).is_err() {
+                        break;
+                    }
+                    let _ = shared.wake.notify();
+                }
+            })
+            .map_err(|e| ShmError::Thread(e.to_string()))?;
+        Ok(Self {
+            requests,
+            replies,
+            thread: Some(thread),
+        })
+    }
+}
+
+impl Drop for Opener {
+    fn drop(&mut self) {
+        // Closing the request channel ends the thread after its current open.
+        let (dead, _) = std::sync::mpsc::channel();
+        self.requests = dead;
+        if let Some(t) = self.thread.take()
+            && t.join().is_err()
+        {
+            tracing::error!("the attitude-service opener thread panicked");
+        }
+    }
 }
 
 /// The thread's listeners, kept apart from [`Worker`] because the WaitSet
@@ -288,7 +343,6 @@ struct Retry {
 
 struct Worker {
     settings: Settings,
-    names: ServiceNames,
     engine: Arc<Engine>,
     hooks: Arc<dyn ShmHooks>,
     shared: Arc<Shared>,
@@ -304,9 +358,10 @@ struct Worker {
     streams: HashMap<u64, StreamPorts>,
     /// The most entries `streams` may have (see [`attitude_service_limit`]).
     service_limit: usize,
-    /// Streams waiting for their attitude service to be opened (within
-    /// [`OPEN_BUDGET`] per pass), with their latest update.
-    to_open: HashMap<u64, Pending>,
+    /// Streams whose attitude service the opener thread is opening, with
+    /// their latest update.
+    requested: HashMap<u64, Pending>,
+    opener: Opener,
     /// Streams whose attitude service could not be opened.
     failed: HashMap<u64, Retry>,
     /// The wait after a stream's next failed open (doubles per failure).
@@ -425,8 +480,8 @@ impl Worker {
                  further streams are published on {all_name} only (raise LimitNOFILE / ulimit -n)"
             );
         }
+        let opener = Opener::start(&settings, shared.clone())?;
         let mut w = Self {
-            names,
             engine,
             hooks,
             shared,
@@ -439,7 +494,8 @@ impl Worker {
             all_dirty: false,
             streams: HashMap::new(),
             service_limit,
-            to_open: HashMap::new(),
+            requested: HashMap::new(),
+            opener,
             failed: HashMap::new(),
             backoff: HashMap::new(),
             samples: Vec::new(),
@@ -456,7 +512,6 @@ impl Worker {
             }
         }
         w.notify_all();
-        w.open_services();
         Ok((
             w,
             Listeners {
@@ -513,10 +568,10 @@ impl Worker {
                     break;
                 }
             }
+            self.install_opened();
             if tick {
                 self.on_tick();
             }
-            self.open_services();
         }
         // Publish what the last batches produced before the services close.
         self.flush();
@@ -618,7 +673,8 @@ impl Worker {
                         .fetch_sub(1, Ordering::Relaxed);
                 }
                 self.failed.remove(&key);
-                self.to_open.remove(&key);
+                // A reply for it that is still on its way is dropped.
+                self.requested.remove(&key);
                 self.backoff.remove(&key);
             }
         }
@@ -643,37 +699,38 @@ impl Worker {
             send_attitude(ports, &msg, c);
         } else if let Some(r) = self.failed.get_mut(&p.shm_key) {
             r.latest = *p;
-        } else if self.streams.len() + self.to_open.len() < self.service_limit
-            || self.to_open.contains_key(&p.shm_key)
-        {
-            self.to_open.insert(p.shm_key, *p);
+        } else if let Some(latest) = self.requested.get_mut(&p.shm_key) {
+            *latest = *p;
+        } else if self.streams.len() + self.requested.len() < self.service_limit {
+            self.request(*p);
         } else {
             add(&c.attitude_refused, 1);
         }
     }
 
-    /// Opens queued attitude services for up to [`OPEN_BUDGET`], publishing
-    /// each stream's latest update on its new service (its history); wakes
-    /// the thread again if some remain.
-    fn open_services(&mut self) {
-        if self.to_open.is_empty() {
-            return;
+    /// Asks the opener thread for the stream's attitude service.
+    fn request(&mut self, latest: Pending) {
+        if self.opener.requests.send(latest.shm_key).is_ok() {
+            self.requested.insert(latest.shm_key, latest);
+        } else {
+            add(&self.shared.counters.attitude_errors, 1);
         }
-        let start = Instant::now();
-        let keys: Vec<u64> = self.to_open.keys().copied().collect();
-        for key in keys {
-            if start.elapsed() >= OPEN_BUDGET {
-                break;
-            }
-            let Some(p) = self.to_open.remove(&key) else {
+    }
+
+    /// Takes the services the opener thread has opened: each gets its
+    /// stream's latest update (its history); a failure waits for a retry.
+    fn install_opened(&mut self) {
+        while let Ok((key, opened)) = self.opener.replies.try_recv() {
+            // Not requested (any more): the stream was deleted meanwhile.
+            let Some(latest) = self.requested.remove(&key) else {
                 continue;
             };
             let c = &self.shared.counters;
-            match open_stream(&self.node, &self.names, &self.settings, key) {
+            match opened {
                 Ok(mut ports) => {
                     self.backoff.remove(&key);
                     add(&c.attitude_services, 1);
-                    send_attitude(&mut ports, &attitude_message(&p), c);
+                    send_attitude(&mut ports, &attitude_message(&latest), c);
                     self.streams.insert(key, ports);
                 }
                 Err(e) => {
@@ -688,17 +745,12 @@ impl Worker {
                     self.failed.insert(
                         key,
                         Retry {
-                            latest: p,
+                            latest,
                             at: Instant::now() + wait,
                         },
                     );
-                    // Opens fail together (typically out of files): stop for this pass.
-                    break;
                 }
             }
-        }
-        if !self.to_open.is_empty() {
-            let _ = self.shared.wake.notify();
         }
     }
 
@@ -713,11 +765,11 @@ impl Worker {
             .map(|(k, _)| *k)
             .collect();
         for key in due {
-            if self.streams.len() + self.to_open.len() >= self.service_limit {
+            if self.streams.len() + self.requested.len() >= self.service_limit {
                 break;
             }
             if let Some(r) = self.failed.remove(&key) {
-                self.to_open.insert(key, r.latest);
+                self.request(r.latest);
             }
         }
     }
@@ -763,7 +815,11 @@ fn send_attitude(ports: &mut StreamPorts, msg: &Attitude, c: &stats::Counters) {
 }
 
 /// A notifier on the event service `name` (created with room for `listeners`).
-fn notifier_on(node: &Node<S>, name: &str, listeners: usize) -> Result<Notifier<S>, ShmError> {
+fn notifier_on<T: iceoryx2::service::Service>(
+    node: &Node<T>,
+    name: &str,
+    listeners: usize,
+) -> Result<Notifier<T>, ShmError> {
     node.service_builder(&service_name(name)?)
         .event()
         .max_notifiers(1)
@@ -782,7 +838,7 @@ fn open_files_limit() -> u64 {
 }
 
 fn open_stream(
-    node: &Node<S>,
+    node: &Node<TS>,
     names: &ServiceNames,
     settings: &Settings,
     shm_key: u64,
@@ -817,7 +873,7 @@ fn open_stream(
 
 /// Identifies the current set of subscribers (sum of their unique ids and
 /// their count): changes whenever one joins or leaves, even both between ticks.
-fn subscriber_fingerprint(f: &PubSubFactory<S, Attitude, ()>) -> u128 {
+fn subscriber_fingerprint(f: &PubSubFactory<TS, Attitude, ()>) -> u128 {
     let mut sum = 0u128;
     let mut n = 0u128;
     f.dynamic_config().list_subscribers(|d| {
@@ -900,10 +956,10 @@ mod tests {
     fn the_service_limit_leaves_room_for_other_files() {
         // systemd unit (LimitNOFILE=65536): the configured 4096 fits.
         assert_eq!(attitude_service_limit(4096, 65_536), 4096);
-        // This VM (20,000): a quarter kept back, 6 files per stream.
-        assert_eq!(attitude_service_limit(4096, 20_000), 2500);
+        // This VM (20,000): a quarter kept back, 7 files per stream.
+        assert_eq!(attitude_service_limit(4096, 20_000), 2142);
         // A default shell (1,024): 256 kept back.
-        assert_eq!(attitude_service_limit(4096, 1024), 128);
+        assert_eq!(attitude_service_limit(4096, 1024), 109);
         // Tiny or absurd limits never underflow or overflow.
         assert_eq!(attitude_service_limit(4096, 100), 0);
         assert_eq!(attitude_service_limit(7, u64::MAX), 7);
