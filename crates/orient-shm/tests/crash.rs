@@ -66,9 +66,14 @@ fn publisher_killed_mid_stream_leaves_nothing_that_breaks_the_next() {
     );
     let mut out = BufReader::new(child.stdout.take().unwrap());
     read_until(&mut out, "20 batches", |l| l.starts_with("sent 20 "));
+    // "sent" means published, not yet applied: wait until the daemon has
+    // applied some, so that the kill really lands mid-stream.
+    eventually("the daemon to apply 10 batches", || {
+        (d.engine.view("p").unwrap().counters.accepted >= 50).then_some(())
+    });
     kill9(child);
     let before = d.engine.view("p").unwrap().counters.accepted;
-    assert!(before >= 100);
+    assert!(before >= 50);
     // Batches are atomic: the kill never leaves half a batch applied.
     assert_eq!(before % 5, 0, "accepted {before}");
     eventually("the dead publisher's node to be cleaned up", || {
