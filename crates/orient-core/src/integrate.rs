@@ -27,7 +27,7 @@
 //! left and the coning term changes sign (`φ = θ − ½∫θ×ω`): the left-invariant
 //! equation is the right-invariant one for `q*` with the rate negated.
 
-use crate::quat::{Quat, Vec3, add, conj, mul, normalize, pure, scale};
+use crate::quat::{Quat, Vec3, conj, mul, normalize, quat, scale};
 use crate::rotation::{from_rotation_vector, rotate};
 
 /// How a step from `t_{k−1}` to `t_k` is integrated (see the module docs).
@@ -376,6 +376,15 @@ impl Propagator {
 }
 
 /// One integration step from `prev1` to `new` (see the module docs).
+///
+/// Every integrator's step is a rotation `dq` that depends on the rates
+/// alone, so it is computed as a unit quaternion first, off the `q_k → q_{k+1}`
+/// dependency chain: for `euler`, `q + ½ q ⊗ (ω, 0) dt = q ⊗ (1 + ½(ω, 0) dt)`
+/// and `normalise(q ⊗ d) = q ⊗ d/‖d‖` for a unit `q`, so eq. 5.15 with its
+/// renormalisation is `q ⊗ d̂`. What is left to renormalise is rounding, and
+/// `q_k`'s own (a few ulps): its Newton factor `(3 − ‖q_k‖²)/2` is computed
+/// alongside the product and applied to it, so the chain is one product and
+/// one scaling ([`renormalized_product`]).
 #[inline]
 fn advance(
     q: &Quat,
@@ -385,19 +394,15 @@ fn advance(
     new: &Knot,
     cfg: &PropagatorConfig,
 ) -> Quat {
-    let next = match cfg.integrator {
+    let dq = match cfg.integrator {
         Integrator::Euler => {
-            let dt = ns_to_s(new.t_ns - prev1.t_ns);
-            let w = pure(&new.rate);
-            let dq = match cfg.frame {
-                GyroFrame::Body => mul(q, &w),
-                GyroFrame::World => mul(&w, q),
-            };
-            add(q, &scale(0.5 * dt, &dq))
+            let h = new.rate * (0.5 * ns_to_s(new.t_ns - prev1.t_ns));
+            let inv = 1.0 / (1.0 + h.norm_squared()).sqrt();
+            quat(h.x * inv, h.y * inv, h.z * inv, inv)
         }
         Integrator::Exp => {
             let dt = ns_to_s(new.t_ns - prev1.t_ns);
-            compose(q, &from_rotation_vector(&(new.rate * dt)), cfg.frame)
+            from_rotation_vector(&(new.rate * dt))
         }
         Integrator::Coning => {
             let slope = slope.copied().unwrap_or_else(|| Slope::between(prev1, new));
@@ -406,33 +411,31 @@ fn advance(
                 GyroFrame::Body => p.increment() + p.coning() * 0.5,
                 GyroFrame::World => p.increment() - p.coning() * 0.5,
             };
-            compose(q, &from_rotation_vector(&phi), cfg.frame)
+            from_rotation_vector(&phi)
         }
     };
-    renormalize(&next).unwrap_or(*q)
+    renormalized_product(q, &dq, cfg.frame).unwrap_or(*q)
 }
 
-/// `q / ‖q‖` for a quaternion that one step has moved off the unit sphere.
+/// `normalise(q ⊗ dq)` (or `dq ⊗ q`) for a unit `dq`.
 ///
-/// After an `exp` or `coning` step `‖q‖² = 1 + ε` with ε a few rounding errors;
-/// then one Newton step for `1/√x`, `q · (3 − ‖q‖²)/2`, is exact to rounding
-/// (it leaves `ε' ≈ −3ε²/4` in the squared norm, below 1e-16 for |ε| < 1e-8)
-/// and keeps the square root and the division off the step's dependency
-/// chain. An `euler` step moves the norm by `¼|ω|²dt²`: up to |ε| < 1e-4 two
-/// Newton steps are exact to rounding (`ε'' ≈ 0.4 ε⁴ < 1e-16`); beyond that the
-/// exact `q / √‖q‖²`. `None` for a zero or non-finite norm.
+/// `‖q ⊗ dq‖ = ‖q‖ ‖dq‖`, so the product's norm error is `q`'s plus `dq`'s
+/// and the product's rounding, all a few ulps: one Newton step for `1/√x`
+/// with `q`'s squared norm, `(3 − ‖q‖²)/2`, takes `q`'s error out (leaving
+/// `≈ −¾ε²`, nothing for |ε| < 1e-8), and it is computed in parallel with the
+/// product instead of after it. Should `q` ever be further off (it never is:
+/// it is normalised on creation and after every step), the exact `q / √‖q‖²`.
+/// `None` for a zero or non-finite result (the attitude is then held).
 #[inline]
-fn renormalize(q: &Quat) -> Option<Quat> {
+fn renormalized_product(q: &Quat, dq: &Quat, frame: GyroFrame) -> Option<Quat> {
     let n2 = q.coords.norm_squared();
-    let e = (n2 - 1.0).abs();
-    if e < 1e-8 {
-        Some(scale(1.5 - 0.5 * n2, q))
-    } else if e < 1e-4 {
-        let q1 = scale(1.5 - 0.5 * n2, q);
-        Some(scale(1.5 - 0.5 * q1.coords.norm_squared(), &q1))
+    let next = compose(q, dq, frame);
+    let next = if (n2 - 1.0).abs() < 1e-8 {
+        scale(1.5 - 0.5 * n2, &next)
     } else {
-        normalize(q)
-    }
+        normalize(&next)?
+    };
+    next.coords.iter().all(|x| x.is_finite()).then_some(next)
 }
 
 #[inline]
