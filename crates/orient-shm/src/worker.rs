@@ -273,11 +273,20 @@ struct StreamPorts {
     subscribers_seen: u128,
 }
 
-/// The thread that opens per-stream attitude services: takes `shm_key`s,
-/// answers with the opened ports (or the error) and wakes the worker.
-/// Stops when the worker drops its request sender, or at shutdown.
+/// Work for the [`Opener`] thread.
+enum Job {
+    /// Open this stream's attitude services.
+    Open(u64),
+    /// Close these (a deleted stream's): removing a service is file-system
+    /// work too.
+    Close(StreamPorts),
+}
+
+/// The thread that opens (and closes) per-stream attitude services: takes
+/// [`Job`]s, answers each open with the ports (or the error) and wakes the
+/// worker. Stops when the worker drops its request sender, or at shutdown.
 struct Opener {
-    requests: std::sync::mpsc::Sender<u64>,
+    requests: std::sync::mpsc::Sender<Job>,
     replies: std::sync::mpsc::Receiver<(u64, Result<StreamPorts, ShmError>)>,
     thread: Option<JoinHandle<()>>,
 }
@@ -287,17 +296,24 @@ impl Opener {
         let node = node_builder(settings, "orientd-opener")?
             .create::<TS>()
             .map_err(|e| ShmError::iox("create the opener's iceoryx2 node", e))?;
-        let (requests, rx) = std::sync::mpsc::channel::<u64>();
+        let (requests, rx) = std::sync::mpsc::channel::<Job>();
         let (tx, replies) = std::sync::mpsc::channel();
         let names = ServiceNames::new(&settings.raw.prefix);
         let settings = settings.clone();
         let thread = std::thread::Builder::new()
             .name("orientd-shm-open".into())
             .spawn(move || {
-                while let Ok(key) = rx.recv() {
+                while let Ok(job) = rx.recv() {
                     if shared.stop.load(Ordering::Acquire) {
                         break;
                     }
+                    let key = match job {
+                        Job::Open(key) => key,
+                        Job::Close(ports) => {
+                            drop(ports);
+                            continue;
+                        }
+                    };
                     let opened = open_stream(&node, &names, &settings, key);
                     if tx.send((key, opened)).is_err() {
                         break;
@@ -666,11 +682,13 @@ impl Worker {
         match ev {
             Event::Update(p) => self.publish(&p),
             Event::Removed(key) => {
-                if self.streams.remove(&key).is_some() {
+                if let Some(ports) = self.streams.remove(&key) {
                     self.shared
                         .counters
                         .attitude_services
                         .fetch_sub(1, Ordering::Relaxed);
+                    // Closed off the ingest path (dropped here if the opener is gone).
+                    let _ = self.opener.requests.send(Job::Close(ports));
                 }
                 self.failed.remove(&key);
                 // A reply for it that is still on its way is dropped.
@@ -710,7 +728,7 @@ impl Worker {
 
     /// Asks the opener thread for the stream's attitude service.
     fn request(&mut self, latest: Pending) {
-        if self.opener.requests.send(latest.shm_key).is_ok() {
+        if self.opener.requests.send(Job::Open(latest.shm_key)).is_ok() {
             self.requested.insert(latest.shm_key, latest);
         } else {
             add(&self.shared.counters.attitude_errors, 1);
