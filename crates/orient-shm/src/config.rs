@@ -127,6 +127,9 @@ impl ShmConfig {
         if self.cleanup_interval < self.tick {
             return Err(bad("cleanup_interval", "is shorter than tick"));
         }
+        if self.cleanup_interval > Duration::from_secs(3600) {
+            return Err(bad("cleanup_interval", "is longer than an hour"));
+        }
         let mut iox = IoxConfig::global_config().clone();
         if let Some(root) = &self.iceoryx_root {
             let s = root.to_string_lossy();

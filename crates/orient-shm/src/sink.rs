@@ -52,8 +52,9 @@ pub(crate) struct Outbox {
 }
 
 thread_local! {
-    /// True on the shared-memory thread (set once when it starts).
-    pub(crate) static ON_SHM_THREAD: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    /// On an adapter's shared-memory thread: the address of that adapter's
+    /// [`Shared`] (set once when the thread starts); 0 elsewhere.
+    pub(crate) static ON_SHM_THREAD: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
 }
 
 /// State shared by the sink, the thread and the handle.
@@ -81,7 +82,8 @@ impl std::fmt::Debug for Shared {
 
 impl Shared {
     pub fn push(&self, ev: Event) {
-        let on_thread = ON_SHM_THREAD.with(std::cell::Cell::get);
+        let on_thread =
+            ON_SHM_THREAD.with(std::cell::Cell::get) == std::ptr::from_ref(self) as usize;
         {
             let mut o = self.outbox.lock();
             if o.overflow.is_empty() && o.queue.len() < self.capacity {

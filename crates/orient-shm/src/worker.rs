@@ -45,14 +45,19 @@ const BATCHES_PER_PASS: usize = 256;
 /// `ipc_threadsafe` so that they can be handed over.
 type TS = ipc_threadsafe::Service;
 
+/// How long the start waits for the existing streams' attitude services (the
+/// rest open in the background, their updates kept for them).
+const STARTUP_OPEN_BUDGET: Duration = Duration::from_secs(2);
+
 /// Longest wait before retrying a stream whose attitude service failed to open
 /// (the wait doubles from `cleanup_interval` on each failure).
 const MAX_RETRY: Duration = Duration::from_secs(60);
 
-/// Open files one stream's attitude services cost the daemon (measured with
-/// iceoryx2 0.10: 6.8 per stream at 621 streams — the publish-subscribe and
-/// event services' dynamic segments and port tags, the data segment).
-pub const FILES_PER_STREAM_SERVICE: u64 = 7;
+/// Open files one stream's attitude services cost the daemon: 7 without
+/// listeners (measured with iceoryx2 0.10: 6.8 per stream at 621 streams —
+/// the services' dynamic segments and port tags, the data segment), plus one
+/// socket per connected listener; budgeted for two listeners per stream.
+pub const FILES_PER_STREAM_SERVICE: u64 = 9;
 
 /// The most streams that get an attitude service of their own: `configured`,
 /// lowered so that their files fit in `open_files_limit` with a quarter of it
@@ -159,7 +164,7 @@ impl PendingShm {
         let thread = std::thread::Builder::new()
             .name("orientd-shm".into())
             .spawn(move || {
-                crate::sink::ON_SHM_THREAD.with(|c| c.set(true));
+                crate::sink::ON_SHM_THREAD.with(|c| c.set(Arc::as_ptr(&shared) as usize));
                 let (mut w, listeners) = match Worker::open(settings, engine, hooks, shared) {
                     Ok(w) => {
                         let _ = tx.send(Ok(()));
@@ -279,7 +284,7 @@ enum Job {
     Open(u64),
     /// Close these (a deleted stream's): removing a service is file-system
     /// work too.
-    Close(StreamPorts),
+    Close(Box<StreamPorts>),
 }
 
 /// The thread that opens (and closes) per-stream attitude services: takes
@@ -287,8 +292,16 @@ enum Job {
 /// worker. Stops when the worker drops its request sender, or at shutdown.
 struct Opener {
     requests: std::sync::mpsc::Sender<Job>,
-    replies: std::sync::mpsc::Receiver<(u64, Result<StreamPorts, ShmError>)>,
+    replies: std::sync::mpsc::Receiver<Opened>,
+    /// Set when the worker goes: queued jobs are then skipped.
+    stop: Arc<std::sync::atomic::AtomicBool>,
     thread: Option<JoinHandle<()>>,
+}
+
+/// The opener's answer to `Job::Open(key)`.
+struct Opened {
+    key: u64,
+    ports: Result<StreamPorts, ShmError>,
 }
 
 impl Opener {
@@ -300,11 +313,13 @@ impl Opener {
         let (tx, replies) = std::sync::mpsc::channel();
         let names = ServiceNames::new(&settings.raw.prefix);
         let settings = settings.clone();
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stopped = stop.clone();
         let thread = std::thread::Builder::new()
             .name("orientd-shm-open".into())
             .spawn(move || {
                 while let Ok(job) = rx.recv() {
-                    if shared.stop.load(Ordering::Acquire) {
+                    if stopped.load(Ordering::Acquire) || shared.stop.load(Ordering::Acquire) {
                         break;
                     }
                     let key = match job {
@@ -314,8 +329,13 @@ impl Opener {
                             continue;
                         }
                     };
-                    let opened = open_stream(&node, &names, &settings, key);
-                    if tx.send((key, opened)).is_err() {
+                    let ports = open_stream(&node, &names, &settings, key).or_else(|_| {
+                        // Typically a crashed daemon's publisher that is still
+                        // registered: clean up dead nodes and try once more.
+                        node.try_cleanup_dead_nodes();
+                        open_stream(&node, &names, &settings, key)
+                    });
+                    if tx.send(Opened { key, ports }).is_err() {
                         break;
                     }
                     let _ = shared.wake.notify();
@@ -325,6 +345,7 @@ impl Opener {
         Ok(Self {
             requests,
             replies,
+            stop,
             thread: Some(thread),
         })
     }
@@ -332,7 +353,8 @@ impl Opener {
 
 impl Drop for Opener {
     fn drop(&mut self) {
-        // Closing the request channel ends the thread after its current open.
+        // The thread ends after its current job: queued ones are skipped.
+        self.stop.store(true, Ordering::Release);
         let (dead, _) = std::sync::mpsc::channel();
         self.requests = dead;
         if let Some(t) = self.thread.take()
@@ -350,10 +372,21 @@ struct Listeners {
     wake: Listener<S>,
 }
 
-/// A stream whose attitude service failed to open: its latest update and
-/// when to try again.
+/// A stream whose attitude service is being opened: the updates since (the
+/// last `attitude_buffer` of them, replayed in order when the service opens,
+/// so that a subscriber that outlived a daemon restart misses nothing a
+/// subscriber buffer would have kept). `cancelled`: the stream was deleted
+/// meanwhile (its service is closed when the open returns; one open per
+/// stream is ever in flight, so a re-created stream waits for it).
+struct Requested {
+    updates: std::collections::VecDeque<Pending>,
+    cancelled: bool,
+}
+
+/// A stream whose attitude service failed to open: its updates since it was
+/// requested (bounded like [`Requested::updates`]) and when to try again.
 struct Retry {
-    latest: Pending,
+    updates: std::collections::VecDeque<Pending>,
     at: Instant,
 }
 
@@ -376,7 +409,7 @@ struct Worker {
     service_limit: usize,
     /// Streams whose attitude service the opener thread is opening, with
     /// their latest update.
-    requested: HashMap<u64, Pending>,
+    requested: HashMap<u64, Requested>,
     opener: Opener,
     /// Streams whose attitude service could not be opened.
     failed: HashMap<u64, Retry>,
@@ -528,6 +561,7 @@ impl Worker {
             }
         }
         w.notify_all();
+        w.await_opened(STARTUP_OPEN_BUDGET);
         Ok((
             w,
             Listeners {
@@ -688,11 +722,14 @@ impl Worker {
                         .attitude_services
                         .fetch_sub(1, Ordering::Relaxed);
                     // Closed off the ingest path (dropped here if the opener is gone).
-                    let _ = self.opener.requests.send(Job::Close(ports));
+                    let _ = self.opener.requests.send(Job::Close(Box::new(ports)));
                 }
                 self.failed.remove(&key);
-                // A reply for it that is still on its way is dropped.
-                self.requested.remove(&key);
+                // An open still on its way is closed when it returns.
+                if let Some(r) = self.requested.get_mut(&key) {
+                    r.cancelled = true;
+                    r.updates.clear();
+                }
                 self.backoff.remove(&key);
             }
         }
@@ -716,58 +753,95 @@ impl Worker {
         if let Some(ports) = self.streams.get_mut(&p.shm_key) {
             send_attitude(ports, &msg, c);
         } else if let Some(r) = self.failed.get_mut(&p.shm_key) {
-            r.latest = *p;
-        } else if let Some(latest) = self.requested.get_mut(&p.shm_key) {
-            *latest = *p;
-        } else if self.streams.len() + self.requested.len() < self.service_limit {
-            self.request(*p);
+            keep(&mut r.updates, *p, self.settings.raw.attitude_buffer);
+        } else if let Some(r) = self.requested.get_mut(&p.shm_key) {
+            // (Re-created while its old open is in flight: the open serves it.)
+            r.cancelled = false;
+            keep(&mut r.updates, *p, self.settings.raw.attitude_buffer);
+        } else if self.streams.len() + self.requested.len() + self.failed.len() < self.service_limit
+        {
+            self.request(p.shm_key, std::collections::VecDeque::from([*p]));
         } else {
             add(&c.attitude_refused, 1);
         }
     }
 
     /// Asks the opener thread for the stream's attitude service.
-    fn request(&mut self, latest: Pending) {
-        if self.opener.requests.send(Job::Open(latest.shm_key)).is_ok() {
-            self.requested.insert(latest.shm_key, latest);
+    fn request(&mut self, key: u64, updates: std::collections::VecDeque<Pending>) {
+        if self.opener.requests.send(Job::Open(key)).is_ok() {
+            self.requested.insert(
+                key,
+                Requested {
+                    updates,
+                    cancelled: false,
+                },
+            );
         } else {
             add(&self.shared.counters.attitude_errors, 1);
         }
     }
 
-    /// Takes the services the opener thread has opened: each gets its
-    /// stream's latest update (its history); a failure waits for a retry.
+    /// Waits up to `budget` for the requested services (at start, so that
+    /// subscribers that outlived a restart see the restored attitudes at once).
+    fn await_opened(&mut self, budget: Duration) {
+        let deadline = Instant::now() + budget;
+        while !self.requested.is_empty() {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.opener.replies.recv_timeout(left) {
+                Ok(o) => self.install(o),
+                Err(_) => break,
+            }
+        }
+    }
+
+    /// Takes the services the opener thread has opened.
     fn install_opened(&mut self) {
-        while let Ok((key, opened)) = self.opener.replies.try_recv() {
-            // Not requested (any more): the stream was deleted meanwhile.
-            let Some(latest) = self.requested.remove(&key) else {
-                continue;
-            };
-            let c = &self.shared.counters;
-            match opened {
-                Ok(mut ports) => {
-                    self.backoff.remove(&key);
-                    add(&c.attitude_services, 1);
-                    send_attitude(&mut ports, &attitude_message(&latest), c);
-                    self.streams.insert(key, ports);
+        while let Ok(o) = self.opener.replies.try_recv() {
+            self.install(o);
+        }
+    }
+
+    /// One opened service gets its stream's updates since the request (its
+    /// history ends on the latest); a failure waits for a retry. The service
+    /// of a stream deleted meanwhile is closed on the opener thread.
+    fn install(&mut self, o: Opened) {
+        let Some(r) = self.requested.remove(&o.key) else {
+            return;
+        };
+        if r.cancelled {
+            if let Ok(ports) = o.ports {
+                let _ = self.opener.requests.send(Job::Close(Box::new(ports)));
+            }
+            return;
+        }
+        let key = o.key;
+        let c = &self.shared.counters;
+        match o.ports {
+            Ok(mut ports) => {
+                self.backoff.remove(&key);
+                add(&c.attitude_services, 1);
+                for p in &r.updates {
+                    send_attitude(&mut ports, &attitude_message(p), c);
                 }
-                Err(e) => {
-                    add(&c.attitude_errors, 1);
-                    let wait = self
-                        .backoff
-                        .get(&key)
-                        .copied()
-                        .unwrap_or(self.settings.raw.cleanup_interval);
-                    self.backoff.insert(key, (wait * 2).min(MAX_RETRY));
-                    tracing::warn!(error = %e, shm_key = key, retry_in = ?wait, "no attitude service");
-                    self.failed.insert(
-                        key,
-                        Retry {
-                            latest,
-                            at: Instant::now() + wait,
-                        },
-                    );
-                }
+                self.streams.insert(key, ports);
+            }
+            Err(e) => {
+                add(&c.attitude_errors, 1);
+                let wait = self
+                    .backoff
+                    .get(&key)
+                    .copied()
+                    .unwrap_or(self.settings.raw.cleanup_interval)
+                    .min(MAX_RETRY);
+                self.backoff.insert(key, (wait * 2).min(MAX_RETRY));
+                tracing::warn!(error = %e, shm_key = key, retry_in = ?wait, "no attitude service");
+                self.failed.insert(
+                    key,
+                    Retry {
+                        updates: r.updates,
+                        at: Instant::now() + wait,
+                    },
+                );
             }
         }
     }
@@ -782,12 +856,11 @@ impl Worker {
             .filter(|(_, r)| r.at <= now)
             .map(|(k, _)| *k)
             .collect();
+        // A failed stream keeps its place under the limit, so retrying it
+        // never pushes the count over.
         for key in due {
-            if self.streams.len() + self.requested.len() >= self.service_limit {
-                break;
-            }
             if let Some(r) = self.failed.remove(&key) {
-                self.request(r.latest);
+                self.request(key, r.updates);
             }
         }
     }
@@ -818,6 +891,14 @@ impl Worker {
             }
         }
     }
+}
+
+/// Appends `p` to a stream's kept updates, dropping the oldest beyond `cap`.
+fn keep(updates: &mut std::collections::VecDeque<Pending>, p: Pending, cap: usize) {
+    if updates.len() >= cap {
+        updates.pop_front();
+    }
+    updates.push_back(p);
 }
 
 /// Sends one attitude on a stream's own service and wakes its listeners.
@@ -974,10 +1055,10 @@ mod tests {
     fn the_service_limit_leaves_room_for_other_files() {
         // systemd unit (LimitNOFILE=65536): the configured 4096 fits.
         assert_eq!(attitude_service_limit(4096, 65_536), 4096);
-        // This VM (20,000): a quarter kept back, 7 files per stream.
-        assert_eq!(attitude_service_limit(4096, 20_000), 2142);
+        // This VM (20,000): a quarter kept back, 9 files per stream.
+        assert_eq!(attitude_service_limit(4096, 20_000), 1666);
         // A default shell (1,024): 256 kept back.
-        assert_eq!(attitude_service_limit(4096, 1024), 109);
+        assert_eq!(attitude_service_limit(4096, 1024), 85);
         // Tiny or absurd limits never underflow or overflow.
         assert_eq!(attitude_service_limit(4096, 100), 0);
         assert_eq!(attitude_service_limit(7, u64::MAX), 7);

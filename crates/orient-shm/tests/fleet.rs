@@ -169,3 +169,33 @@ fn a_results_listener_is_woken_after_each_pass() {
         assert_eq!((r.batch_seq, r.status), (seq, STATUS_ACCEPTED));
     }
 }
+
+#[test]
+fn a_stream_deleted_and_recreated_while_its_service_opens_ends_with_one_current_service() {
+    let iox = Iox::new("recreate");
+    let d = Daemon::start(&iox);
+    let client = GyroClient::new(&iox, 16);
+    for round in 0..5u64 {
+        let key = d.create("x", &RawStreamConfig::default());
+        let seq = round * 2 + 1;
+        client.send(key, seq, &ramp(0, 2, 10));
+        assert_eq!(client.result(seq).status, STATUS_ACCEPTED);
+        // Gone and back before (or while) its service opens.
+        d.engine.delete("x").unwrap();
+        assert_eq!(d.create("x", &RawStreamConfig::default()), key);
+        client.send(key, seq + 1, &ramp(0, 3, 10));
+        assert_eq!(client.result(seq + 1).status, STATUS_ACCEPTED);
+        eventually("one service for the stream", || {
+            (d.stats().attitude_services == 1).then_some(())
+        });
+        let sub = AttitudeClient::new(&iox, key);
+        let a = sub.wait_for("the re-created stream's attitude", |a| a.samples == 3);
+        assert_eq!(a, expected_message(&d.engine, "x"));
+        drop(sub);
+        d.engine.delete("x").unwrap();
+        eventually("no service", || {
+            (d.stats().attitude_services == 0).then_some(())
+        });
+    }
+    assert_eq!(d.stats().attitude_errors, 0);
+}
