@@ -37,6 +37,9 @@ impl Default for EngineConfig {
 struct Cell {
     /// Set on every change; cleared by [`Engine::take_dirty`].
     dirty: AtomicBool,
+    /// Set (under the stream's lock) when the stream is deleted: a writer that
+    /// found the cell just before must not apply to it.
+    removed: AtomicBool,
     stream: Mutex<Stream>,
 }
 
@@ -180,6 +183,7 @@ impl Engine {
         let key = stream.shm_key;
         let cell = Arc::new(Cell {
             dirty: AtomicBool::new(true),
+            removed: AtomicBool::new(false),
             stream: Mutex::new(stream),
         });
         self.by_key.write().insert(key, cell.clone());
@@ -215,7 +219,13 @@ impl Engine {
             .remove(id)
             .ok_or_else(|| NotFound(id.to_string()))?;
         *count -= 1;
-        let key = cell.stream.lock().shm_key;
+        let key = {
+            let s = cell.stream.lock();
+            // A writer that found the cell before it was removed and waits
+            // for its lock must not apply to it (its answer would be a lie).
+            cell.removed.store(true, Ordering::Release);
+            s.shm_key
+        };
         self.by_key.write().remove(&key);
         self.deleted.lock().push(id.to_string());
         drop(count);
@@ -233,6 +243,9 @@ impl Engine {
     ) -> Result<StreamView, crate::error::PatchError> {
         let cell = self.cell(id)?;
         let mut s = cell.stream.lock();
+        if cell.removed.load(Ordering::Acquire) {
+            return Err(NotFound(id.to_string()).into());
+        }
         s.config.body = s.config.body.patched(patch)?;
         cell.dirty.store(true, Ordering::Release);
         let view = s.view();
@@ -262,6 +275,10 @@ impl Engine {
 
     fn ingest_cell(&self, cell: &Cell, samples: &[Sample]) -> Result<IngestOk, IngestError> {
         let mut s = cell.stream.lock();
+        if cell.removed.load(Ordering::Acquire) {
+            // Deleted between the lookup and the lock: as if never found.
+            return Err(NotFound(s.id.to_string()).into());
+        }
         let ok = s.ingest(samples, self.config.max_batch)?;
         cell.dirty.store(true, Ordering::Release);
         if self.sinks.is_empty() || samples.is_empty() {

@@ -758,6 +758,10 @@ impl Worker {
             // (Re-created while its old open is in flight: the open serves it.)
             r.cancelled = false;
             keep(&mut r.updates, *p, self.settings.raw.attitude_buffer);
+        } else if self.engine.id_for_key(p.shm_key).is_none() {
+            // An update that raced with its stream's deletion (the engine
+            // notifies outside the stream's lock): no service for a stream
+            // that is gone.
         } else if self.streams.len() + self.requested.len() + self.failed.len() < self.service_limit
         {
             self.request(p.shm_key, std::collections::VecDeque::from([*p]));
