@@ -70,6 +70,9 @@ pub struct Engine {
     /// The next [`StreamSnapshot::epoch`]: taken on every create and replace,
     /// raised above every restored stream's epoch.
     next_epoch: AtomicU64,
+    /// Numbers every change notified to the sinks (taken under the stream's
+    /// lock, so one stream's numbers grow in the order its changes happened).
+    next_version: AtomicU64,
 }
 
 impl std::fmt::Debug for Engine {
@@ -100,6 +103,7 @@ impl Engine {
             sinks,
             admin: Mutex::new(0),
             next_epoch: AtomicU64::new(1),
+            next_version: AtomicU64::new(1),
         }
     }
 
@@ -155,9 +159,10 @@ impl Engine {
             cell.dirty.store(true, Ordering::Release);
             let view = s.view();
             let att = s.attitude();
+            let version = self.version();
             drop(s);
             drop(count);
-            self.notify(id.as_str(), key, &att);
+            self.notify(id.as_str(), key, version, &att);
             return Ok((view, Persisted::Replaced));
         }
         if *count >= self.config.max_streams {
@@ -250,8 +255,9 @@ impl Engine {
         cell.dirty.store(true, Ordering::Release);
         let view = s.view();
         let att = s.attitude();
+        let version = self.version();
         drop(s);
-        self.notify(id, view.shm_key, &att);
+        self.notify(id, view.shm_key, version, &att);
         Ok(view)
     }
 
@@ -286,15 +292,24 @@ impl Engine {
         }
         let att = s.attitude();
         let (id, key) = (s.id.clone(), s.shm_key);
+        let version = self.version();
         drop(s);
-        self.notify(&id, key, &att);
+        self.notify(&id, key, version, &att);
         Ok(ok)
     }
 
-    fn notify(&self, id: &str, shm_key: u64, a: &AttitudeView) {
+    /// The next change number (call with the stream's lock held).
+    fn version(&self) -> u64 {
+        self.next_version.fetch_add(1, Ordering::Relaxed)
+    }
+
+    /// Tells the sinks, after the stream's lock is released (so a slow sink
+    /// never holds a stream up); `version` orders one stream's changes.
+    fn notify(&self, id: &str, shm_key: u64, version: u64, a: &AttitudeView) {
         let u = Update {
             id,
             shm_key,
+            version,
             t_ns: a.t_ns,
             attitude: a.attitude,
             body_rate: a.body_rate,

@@ -11,6 +11,12 @@ pub struct Update<'a> {
     pub id: &'a str,
     /// Its shared-memory key.
     pub shm_key: u64,
+    /// Change number, engine-wide, ≥ 1: a stream's changes have increasing
+    /// numbers in the order they happened. Sinks are called after the
+    /// stream's lock is released, so two threads changing one stream may
+    /// reach a sink in the other order: a sink that keeps "the latest" per
+    /// stream keeps the highest number.
+    pub version: u64,
     /// Newest sample time (`None` before the first sample).
     pub t_ns: Option<u64>,
     /// Attitude, body → world.

@@ -14,6 +14,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Pending {
     pub shm_key: u64,
+    /// The engine's change number (0: not from an update, e.g. at start).
+    pub version: u64,
     pub t_ns: Option<u64>,
     pub attitude: Quat,
     pub body_rate: Vec3,
@@ -88,8 +90,15 @@ impl Shared {
             let mut o = self.outbox.lock();
             if o.overflow.is_empty() && o.queue.len() < self.capacity {
                 o.queue.push_back(ev);
-            } else if o.overflow.insert(ev.key(), ev).is_some() {
-                add(&self.counters.attitudes_coalesced, 1);
+            } else {
+                let older = match (o.overflow.get(&ev.key()), &ev) {
+                    // An update that lost a race to a newer one stays out.
+                    (Some(Event::Update(kept)), Event::Update(new)) => new.version < kept.version,
+                    _ => false,
+                };
+                if older || o.overflow.insert(ev.key(), ev).is_some() {
+                    add(&self.counters.attitudes_coalesced, 1);
+                }
             }
         }
         // The shared-memory thread flushes the outbox after every batch it
@@ -127,6 +136,7 @@ impl Sink for ShmSink {
     fn on_update(&self, u: &Update<'_>) {
         self.shared.push(Event::Update(Pending {
             shm_key: u.shm_key,
+            version: u.version,
             t_ns: u.t_ns,
             attitude: u.attitude,
             body_rate: u.body_rate,

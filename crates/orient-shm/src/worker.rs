@@ -410,6 +410,8 @@ struct Worker {
     /// Streams whose attitude service the opener thread is opening, with
     /// their latest update.
     requested: HashMap<u64, Requested>,
+    /// The change number of each stream's last published update.
+    last_version: HashMap<u64, u64>,
     opener: Opener,
     /// Streams whose attitude service could not be opened.
     failed: HashMap<u64, Retry>,
@@ -544,6 +546,7 @@ impl Worker {
             streams: HashMap::new(),
             service_limit,
             requested: HashMap::new(),
+            last_version: HashMap::new(),
             opener,
             failed: HashMap::new(),
             backoff: HashMap::new(),
@@ -714,8 +717,25 @@ impl Worker {
 
     fn apply(&mut self, ev: Event) {
         match ev {
-            Event::Update(p) => self.publish(&p),
+            Event::Update(p) => {
+                // Updates of one stream from two threads may arrive in the
+                // other order: never publish one older than the last.
+                match self.last_version.entry(p.shm_key) {
+                    std::collections::hash_map::Entry::Occupied(mut e) => {
+                        if p.version < *e.get() {
+                            add(&self.shared.counters.attitudes_coalesced, 1);
+                            return;
+                        }
+                        e.insert(p.version);
+                    }
+                    std::collections::hash_map::Entry::Vacant(e) => {
+                        e.insert(p.version);
+                    }
+                }
+                self.publish(&p);
+            }
             Event::Removed(key) => {
+                self.last_version.remove(&key);
                 if let Some(ports) = self.streams.remove(&key) {
                     self.shared
                         .counters
@@ -1003,6 +1023,7 @@ fn classify(e: &IngestError) -> (u32, Option<usize>) {
 pub(crate) fn pending_of(shm_key: u64, a: &AttitudeView) -> Pending {
     Pending {
         shm_key,
+        version: 0,
         t_ns: a.t_ns,
         attitude: a.attitude,
         body_rate: a.body_rate,

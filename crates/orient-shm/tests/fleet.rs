@@ -199,3 +199,45 @@ fn a_stream_deleted_and_recreated_while_its_service_opens_ends_with_one_current_
     }
     assert_eq!(d.stats().attitude_errors, 0);
 }
+
+#[test]
+fn an_update_that_arrives_after_a_newer_one_of_its_stream_is_not_published() {
+    // Two threads changing one stream notify the sinks after the stream's
+    // lock: the later change can arrive first. Driven here through the sink
+    // directly, with the engine's change numbers out of order.
+    let iox = Iox::new("order");
+    let (sink, pending) = orient_shm::prepare(iox.shm_config()).expect("prepare");
+    let engine = std::sync::Arc::new(orient_engine::Engine::new(
+        orient_engine::EngineConfig::default(),
+        vec![sink.clone()],
+    ));
+    let shm = pending
+        .start(engine.clone(), std::sync::Arc::new(()))
+        .expect("start");
+    let all = AllClient::new(&iox);
+    let (v, _) = engine
+        .put(
+            &orient_engine::StreamId::parse("o").unwrap(),
+            &RawStreamConfig::default(),
+        )
+        .unwrap();
+    let update = |version: u64, samples: u64| orient_engine::Update {
+        id: "o",
+        shm_key: v.shm_key,
+        version,
+        t_ns: Some(samples * 1000),
+        attitude: orient_core::quat::quat(0.0, 0.0, 0.0, 1.0),
+        body_rate: orient_core::Vec3::zeros(),
+        body_angular_acceleration: orient_core::Vec3::zeros(),
+        samples,
+        body: orient_engine::Body::default(),
+    };
+    sink.on_update(&update(10, 5));
+    sink.on_update(&update(7, 3)); // older, arrives later
+    sink.on_update(&update(11, 6));
+    let got = all.collect_until("the newest", |v| v.iter().any(|a| a.samples == 6));
+    let seen: Vec<u64> = got.iter().map(|a| a.samples).collect();
+    assert_eq!(seen, [5, 6], "the older update must be dropped");
+    assert!(shm.stats().attitudes_coalesced >= 1);
+    shm.shutdown();
+}

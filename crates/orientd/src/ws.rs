@@ -20,8 +20,9 @@ use tokio::sync::watch;
 /// What a watcher sees.
 #[derive(Debug, Clone)]
 pub enum Event {
-    /// The newest attitude document.
-    Attitude(Box<AttitudeDoc>),
+    /// The newest attitude document, with the engine's change number (0 for
+    /// the document a channel starts with).
+    Attitude(u64, Box<AttitudeDoc>),
     /// The stream was deleted.
     Removed,
 }
@@ -48,7 +49,7 @@ impl Hub {
             Some(tx) => Ok(tx.subscribe()),
             None => {
                 let doc = attitude_doc(&current()?);
-                let (tx, rx) = watch::channel(Event::Attitude(Box::new(doc)));
+                let (tx, rx) = watch::channel(Event::Attitude(0, Box::new(doc)));
                 map.insert(Arc::from(id), tx);
                 Ok(rx)
             }
@@ -60,7 +61,15 @@ impl Sink for Hub {
     fn on_update(&self, u: &Update<'_>) {
         let map = self.channels.read();
         if let Some(tx) = map.get(u.id) {
-            tx.send_replace(Event::Attitude(Box::new(attitude_doc(&u.view()))));
+            // Two writers of one stream may notify in the other order: keep
+            // the newer change.
+            tx.send_if_modified(|cur| {
+                if matches!(cur, Event::Attitude(v, _) if *v > u.version) {
+                    return false;
+                }
+                *cur = Event::Attitude(u.version, Box::new(attitude_doc(&u.view())));
+                true
+            });
         }
     }
 
@@ -96,7 +105,7 @@ pub async fn serve_client(
                 let _ = socket.send(close("stream deleted")).await;
                 break;
             }
-            Event::Attitude(doc) => {
+            Event::Attitude(_, doc) => {
                 let text = serde_json::to_string(&*doc).unwrap_or_default();
                 if socket.send(Message::Text(text.into())).await.is_err() {
                     break;
