@@ -381,6 +381,8 @@ struct Listeners {
 struct Requested {
     updates: std::collections::VecDeque<Pending>,
     cancelled: bool,
+    /// The wait before retrying should this open fail (doubles per failure).
+    wait: Duration,
 }
 
 /// A stream whose attitude service failed to open: its updates since it was
@@ -388,6 +390,8 @@ struct Requested {
 struct Retry {
     updates: std::collections::VecDeque<Pending>,
     at: Instant,
+    /// The wait after the next failure.
+    next_wait: Duration,
 }
 
 struct Worker {
@@ -415,8 +419,6 @@ struct Worker {
     opener: Opener,
     /// Streams whose attitude service could not be opened.
     failed: HashMap<u64, Retry>,
-    /// The wait after a stream's next failed open (doubles per failure).
-    backoff: HashMap<u64, Duration>,
     samples: Vec<Sample>,
     outbox: Outbox,
     last_cleanup: Instant,
@@ -501,17 +503,7 @@ impl Worker {
             .map_err(|e| ShmError::iox(format!("publish on {}", names.results()), e))?;
         let results_notifier = notifier_on(&node, &names.results(), c.max_subscribers)?;
         let all_name = names.attitudes();
-        let all = node
-            .service_builder(&service_name(&all_name)?)
-            .publish_subscribe::<Attitude>()
-            .enable_safe_overflow(true)
-            .history_size(0)
-            .subscriber_max_buffer_size(c.attitudes_buffer)
-            .max_publishers(1)
-            .max_subscribers(c.max_subscribers)
-            .max_nodes(c.max_subscribers + 4)
-            .open_or_create()
-            .map_err(|e| ShmError::iox(format!("open service {all_name}"), e))?
+        let all = attitude_service(&node, &all_name, 0, c.attitudes_buffer, c.max_subscribers)?
             .publisher_builder()
             .create()
             .map_err(|e| ShmError::iox(format!("publish on {all_name}"), e))?;
@@ -549,7 +541,6 @@ impl Worker {
             last_version: HashMap::new(),
             opener,
             failed: HashMap::new(),
-            backoff: HashMap::new(),
             samples: Vec::new(),
             outbox: Outbox::default(),
             last_cleanup: Instant::now(),
@@ -750,7 +741,6 @@ impl Worker {
                     r.cancelled = true;
                     r.updates.clear();
                 }
-                self.backoff.remove(&key);
             }
         }
     }
@@ -778,26 +768,31 @@ impl Worker {
             // (Re-created while its old open is in flight: the open serves it.)
             r.cancelled = false;
             keep(&mut r.updates, *p, self.settings.raw.attitude_buffer);
-        } else if self.engine.id_for_key(p.shm_key).is_none() {
-            // An update that raced with its stream's deletion (the engine
-            // notifies outside the stream's lock): no service for a stream
-            // that is gone.
-        } else if self.streams.len() + self.requested.len() + self.failed.len() < self.service_limit
+        } else if self.streams.len() + self.requested.len() + self.failed.len()
+            >= self.service_limit
         {
-            self.request(p.shm_key, std::collections::VecDeque::from([*p]));
-        } else {
             add(&c.attitude_refused, 1);
+        } else if self.engine.id_for_key(p.shm_key).is_some() {
+            // (Not for an update that raced with its stream's deletion: the
+            // engine notifies outside the stream's lock.)
+            let first_wait = self.settings.raw.cleanup_interval.min(MAX_RETRY);
+            self.request(
+                p.shm_key,
+                std::collections::VecDeque::from([*p]),
+                first_wait,
+            );
         }
     }
 
     /// Asks the opener thread for the stream's attitude service.
-    fn request(&mut self, key: u64, updates: std::collections::VecDeque<Pending>) {
+    fn request(&mut self, key: u64, updates: std::collections::VecDeque<Pending>, wait: Duration) {
         if self.opener.requests.send(Job::Open(key)).is_ok() {
             self.requested.insert(
                 key,
                 Requested {
                     updates,
                     cancelled: false,
+                    wait,
                 },
             );
         } else {
@@ -842,7 +837,6 @@ impl Worker {
         let c = &self.shared.counters;
         match o.ports {
             Ok(mut ports) => {
-                self.backoff.remove(&key);
                 add(&c.attitude_services, 1);
                 for p in &r.updates {
                     send_attitude(&mut ports, &attitude_message(p), c);
@@ -851,19 +845,14 @@ impl Worker {
             }
             Err(e) => {
                 add(&c.attitude_errors, 1);
-                let wait = self
-                    .backoff
-                    .get(&key)
-                    .copied()
-                    .unwrap_or(self.settings.raw.cleanup_interval)
-                    .min(MAX_RETRY);
-                self.backoff.insert(key, (wait * 2).min(MAX_RETRY));
+                let wait = r.wait;
                 tracing::warn!(error = %e, shm_key = key, retry_in = ?wait, "no attitude service");
                 self.failed.insert(
                     key,
                     Retry {
                         updates: r.updates,
                         at: Instant::now() + wait,
+                        next_wait: (wait * 2).min(MAX_RETRY),
                     },
                 );
             }
@@ -884,7 +873,7 @@ impl Worker {
         // never pushes the count over.
         for key in due {
             if let Some(r) = self.failed.remove(&key) {
-                self.request(key, r.updates);
+                self.request(key, r.updates, r.next_wait);
             }
         }
     }
@@ -960,6 +949,27 @@ fn open_files_limit() -> u64 {
     rlimit::getrlimit(rlimit::Resource::NOFILE).map_or(1024, |(soft, _)| soft)
 }
 
+/// An attitude publish-subscribe service the daemon publishes on (one
+/// publisher, safe overflow on: a slow subscriber never holds it up).
+fn attitude_service<T: iceoryx2::service::Service>(
+    node: &Node<T>,
+    name: &str,
+    history: usize,
+    buffer: usize,
+    subscribers: usize,
+) -> Result<PubSubFactory<T, Attitude, ()>, ShmError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<Attitude>()
+        .enable_safe_overflow(true)
+        .history_size(history)
+        .subscriber_max_buffer_size(buffer)
+        .max_publishers(1)
+        .max_subscribers(subscribers)
+        .max_nodes(subscribers + 4)
+        .open_or_create()
+        .map_err(|e| ShmError::iox(format!("open service {name}"), e))
+}
+
 fn open_stream(
     node: &Node<TS>,
     names: &ServiceNames,
@@ -968,18 +978,7 @@ fn open_stream(
 ) -> Result<StreamPorts, ShmError> {
     let c = &settings.raw;
     let name_s = names.attitude(shm_key);
-    let name = service_name(&name_s)?;
-    let factory = node
-        .service_builder(&name)
-        .publish_subscribe::<Attitude>()
-        .enable_safe_overflow(true)
-        .history_size(1)
-        .subscriber_max_buffer_size(c.attitude_buffer)
-        .max_publishers(1)
-        .max_subscribers(c.max_subscribers)
-        .max_nodes(c.max_subscribers + 4)
-        .open_or_create()
-        .map_err(|e| ShmError::iox(format!("open service {name_s}"), e))?;
+    let factory = attitude_service(node, &name_s, 1, c.attitude_buffer, c.max_subscribers)?;
     let publisher = factory
         .publisher_builder()
         .create()

@@ -199,12 +199,7 @@ impl RawConfig {
             bail!("--request-timeout-ms must be at least 1");
         }
         let shm_prefix = raw.shm_prefix.unwrap_or_else(|| "orientd".to_string());
-        if shm_prefix.is_empty()
-            || shm_prefix.len() > 64
-            || !shm_prefix
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
-        {
+        if !is_name(&shm_prefix, 64) {
             bail!("--shm-prefix must be 1-64 characters of [A-Za-z0-9._-]");
         }
         if let Some(root) = &raw.shm_iox_root
@@ -213,11 +208,7 @@ impl RawConfig {
             bail!("--shm-iox-root must be an absolute path");
         }
         if let Some(p) = &raw.shm_iox_prefix
-            && (p.is_empty()
-                || p.len() > 32
-                || !p
-                    .chars()
-                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.')))
+            && !is_name(p, 32)
         {
             bail!("--shm-iox-prefix must be 1-32 characters of [A-Za-z0-9._-]");
         }
@@ -246,6 +237,15 @@ impl RawConfig {
             log: raw.log.unwrap_or_else(|| "info".to_string()),
         })
     }
+}
+
+/// 1 to `max` characters of `[A-Za-z0-9._-]` (names that iceoryx2 and the
+/// file system take as they are).
+fn is_name(s: &str, max: usize) -> bool {
+    !s.is_empty()
+        && s.len() <= max
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
 }
 
 impl Config {
