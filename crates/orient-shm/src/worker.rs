@@ -711,18 +711,12 @@ impl Worker {
             Event::Update(p) => {
                 // Updates of one stream from two threads may arrive in the
                 // other order: never publish one older than the last.
-                match self.last_version.entry(p.shm_key) {
-                    std::collections::hash_map::Entry::Occupied(mut e) => {
-                        if p.version < *e.get() {
-                            add(&self.shared.counters.attitudes_coalesced, 1);
-                            return;
-                        }
-                        e.insert(p.version);
-                    }
-                    std::collections::hash_map::Entry::Vacant(e) => {
-                        e.insert(p.version);
-                    }
+                let last = self.last_version.entry(p.shm_key).or_insert(0);
+                if p.version < *last {
+                    add(&self.shared.counters.attitudes_coalesced, 1);
+                    return;
                 }
+                *last = p.version;
                 self.publish(&p);
             }
             Event::Removed(key) => {
