@@ -15,13 +15,18 @@
 //! Modules: [`quat`] (the ring and vector-space algebra of sections 1–4),
 //! [`rotation`] (section 5: rotations, matrices, Euler angles, slerp, exp/log),
 //! [`integrate`] (gyro propagation: `euler`, `exp`, `coning`),
-//! [`forces`] (the corrected section 6: fictitious forces).
+//! [`forces`] (the corrected section 6: fictitious forces),
+//! [`estimate`] (bias, accelerometer and magnetometer fusion, contract v1.1).
 
+pub mod estimate;
 pub mod forces;
 pub mod integrate;
 pub mod quat;
 pub mod rotation;
 
+pub use estimate::{
+    EstimateView, Estimator, EstimatorConfig, EstimatorKind, EstimatorState, ImuSample, RateSample,
+};
 pub use forces::{Forces, fictitious_forces};
 pub use integrate::{GyroFrame, Integrator, Propagator, StepOutcome};
 pub use quat::{Quat, Vec3};

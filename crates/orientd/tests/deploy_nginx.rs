@@ -25,6 +25,7 @@ fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+#[path = "../../../tests/system/support.rs"]
 mod support;
 
 /// A real `orientd` child process (memory only, no shared memory).

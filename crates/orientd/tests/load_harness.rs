@@ -8,6 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
+#[path = "../../../tests/system/support.rs"]
 mod support;
 
 use clap::Parser;

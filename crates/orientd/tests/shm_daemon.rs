@@ -4,6 +4,7 @@
 //! numbers HTTP answers, /metrics has the adapter's totals, and the daemon
 //! raised its open-file limit.
 
+#[path = "../../../tests/system/support.rs"]
 mod support;
 
 use iceoryx2::prelude::*;

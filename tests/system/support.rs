@@ -1,14 +1,67 @@
-//! Shared by the tests that run the real `orientd` binary: spawn it with a
-//! data dir and flags, read its `listening on` line, stop it with SIGTERM
-//! (expecting a clean exit) or SIGKILL. Killed on drop, so nothing outlives a
-//! failing test.
+//! Shared by the tests that run the real binaries (the system tests in
+//! `tests/system/`, and for now the older end-to-end tests in
+//! `crates/orientd/tests/`, which include this file by path): find the
+//! workspace's binaries, spawn `orientd` with a data dir and flags, read its
+//! `listening on` line, stop it with SIGTERM (expecting a clean exit) or
+//! SIGKILL. Killed on drop, so nothing outlives a failing test.
 
 #![allow(dead_code)]
 
 use std::io::{BufRead, BufReader};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
+
+/// The path of a binary of this workspace (`orientd`, `orient-load`,
+/// `orient-shm-tool`), built by this call if needed: the first call runs
+/// `cargo build --bins` for the workspace's binary packages once (a no-op when
+/// they are fresh; cargo releases its build lock before it runs tests), so the
+/// system tests always run the binaries of the checked-out sources, also when
+/// only their own package is tested (`cargo test -p orientd-system-tests`).
+pub fn bin(name: &str) -> PathBuf {
+    static BUILT: OnceLock<PathBuf> = OnceLock::new();
+    let dir = BUILT.get_or_init(|| {
+        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .ancestors()
+            .find(|d| d.join("Cargo.lock").exists())
+            .expect("the workspace root (a parent with Cargo.lock)")
+            .to_path_buf();
+        // Tests run from target/<profile>/deps/; the binaries are one level up.
+        let exe = std::env::current_exe().expect("test executable path");
+        let dir = exe
+            .parent()
+            .and_then(Path::parent)
+            .expect("target/<profile>")
+            .to_path_buf();
+        let profile = match dir.file_name().and_then(|n| n.to_str()) {
+            Some("debug") => "dev",
+            Some(other) => other,
+            None => "dev",
+        }
+        .to_string();
+        let status = Command::new(cargo)
+            .current_dir(&root)
+            .args(["build", "--locked", "--quiet", "--profile", &profile])
+            .args([
+                "-p",
+                "orientd",
+                "-p",
+                "orient-load",
+                "-p",
+                "orient-shm",
+                "--bins",
+            ])
+            .status()
+            .expect("run cargo build for the binaries under test");
+        assert!(status.success(), "cargo build of the binaries failed");
+        dir
+    });
+    let path = dir.join(name);
+    assert!(path.exists(), "{} was not built", path.display());
+    path
+}
 
 /// A running `orientd` child process.
 pub struct Orientd {
@@ -25,7 +78,7 @@ impl Orientd {
         std::fs::create_dir_all(data_dir.parent().unwrap_or(Path::new(".")))
             .expect("data dir parent");
         let log = std::fs::File::create(data_dir.with_extension("log")).expect("log file");
-        let mut child = Command::new(env!("CARGO_BIN_EXE_orientd"))
+        let mut child = Command::new(bin("orientd"))
             .args(["--listen", "127.0.0.1:0", "--log", "warn", "--data-dir"])
             .arg(data_dir)
             .args(args)

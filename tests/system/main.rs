@@ -1,0 +1,8 @@
+//! System tests: each module starts the real binaries (built from this
+//! checkout by `support::bin`) or other processes, binds `127.0.0.1:0`, and
+//! gives every test its own data dir and shared-memory prefix, so the tests
+//! run in parallel and leave nothing behind.
+
+mod support;
+
+mod smoke;
