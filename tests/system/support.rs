@@ -14,12 +14,24 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 /// The path of a binary of this workspace (`orientd`, `orient-load`,
-/// `orient-shm-tool`), built by this call if needed: the first call runs
-/// `cargo build --bins` for the workspace's binary packages once (a no-op when
-/// they are fresh; cargo releases its build lock before it runs tests), so the
-/// system tests always run the binaries of the checked-out sources, also when
-/// only their own package is tested (`cargo test -p orientd-system-tests`).
+/// `orient-shm-tool`). In a test of the binary's own package cargo names it
+/// (`CARGO_BIN_EXE_*`). Elsewhere (the system tests) the first call runs
+/// `cargo test --workspace --no-run` once, the very build that `.ci/run` and
+/// the README's test command make, so it is a no-op there (same packages, same
+/// features: nothing is rebuilt or overwritten), and it builds the binaries of
+/// this checkout when only the system tests are run
+/// (`cargo test -p orientd-system-tests`). Cargo releases its build lock
+/// before it runs tests, so the nested build does not wait for the outer one.
 pub fn bin(name: &str) -> PathBuf {
+    let known = match name {
+        "orientd" => option_env!("CARGO_BIN_EXE_orientd"),
+        "orient-load" => option_env!("CARGO_BIN_EXE_orient-load"),
+        "orient-shm-tool" => option_env!("CARGO_BIN_EXE_orient-shm-tool"),
+        _ => None,
+    };
+    if let Some(p) = known {
+        return PathBuf::from(p);
+    }
     static BUILT: OnceLock<PathBuf> = OnceLock::new();
     let dir = BUILT.get_or_init(|| {
         let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
@@ -35,26 +47,16 @@ pub fn bin(name: &str) -> PathBuf {
             .and_then(Path::parent)
             .expect("target/<profile>")
             .to_path_buf();
-        let profile = match dir.file_name().and_then(|n| n.to_str()) {
-            Some("debug") => "dev",
-            Some(other) => other,
-            None => "dev",
+        let release = dir.file_name().is_some_and(|n| n == "release");
+        let mut cmd = Command::new(cargo);
+        cmd.current_dir(&root)
+            .args(["test", "--workspace", "--locked", "--no-run", "--quiet"]);
+        if release {
+            cmd.arg("--release");
         }
-        .to_string();
-        let status = Command::new(cargo)
-            .current_dir(&root)
-            .args(["build", "--locked", "--quiet", "--profile", &profile])
-            .args([
-                "-p",
-                "orientd",
-                "-p",
-                "orient-load",
-                "-p",
-                "orient-shm",
-                "--bins",
-            ])
+        let status = cmd
             .status()
-            .expect("run cargo build for the binaries under test");
+            .expect("run cargo to build the binaries under test");
         assert!(status.success(), "cargo build of the binaries failed");
         dir
     });
