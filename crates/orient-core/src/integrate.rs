@@ -26,6 +26,16 @@
 //! For a world-frame rate (`q̇ = ½ (ω, 0) ⊗ q`) the increment multiplies on the
 //! left and the coning term changes sign (`φ = θ − ½∫θ×ω`): the left-invariant
 //! equation is the right-invariant one for `q*` with the rate negated.
+//!
+//! [`RateSample::Mean`] (contract v1.1, `rate_sample: mean`): a sample is the
+//! mean rate over `(t_{k−1}, t_k]`, so `Δθ_k = ω_k h_k` is the interval's angle
+//! increment. `euler` and `exp` are unchanged; `coning` takes the classic
+//! two-increment coning correction (Savage) generalised to unequal intervals,
+//! `φ_k = Δθ_k + c Δθ_{k−1} × Δθ_k`, `c = h_k² / (6 h_{k−1} (h_{k−1} + h_k))`
+//! (1/12 for equal intervals; `−c` for a world-frame rate). It follows from
+//! fitting the rate as the line whose interval means are `ω_{k−1}`, `ω_k` and
+//! integrating `½∫θ×ω` over the newest interval. With no earlier increment
+//! (after a start or a gap) `φ_k = Δθ_k`.
 
 use crate::quat::{Quat, Vec3, conj, mul, normalize, quat, scale};
 use crate::rotation::{from_rotation_vector, rotate};
@@ -51,6 +61,16 @@ pub enum GyroFrame {
     Body,
     /// The same rate in world coordinates: the increment multiplies on the left.
     World,
+}
+
+/// What a gyro sample is (contract v1.1: `rate_sample`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum RateSample {
+    /// The rate at the instant `t_k` (the v1 semantics).
+    #[default]
+    Instant,
+    /// The mean rate over `(t_{k−1}, t_k]` (most MEMS gyros with a digital low-pass).
+    Mean,
 }
 
 /// What one [`Propagator::step`] did.
@@ -325,10 +345,22 @@ impl Propagator {
         }
     }
 
-    /// Applies one sample: rate `rate` (rad/s, in the configured frame) at `t_ns`.
-    /// On error nothing changes.
+    /// Applies one sample: rate `rate` (rad/s, in the configured frame) at `t_ns`,
+    /// an instant rate (v1). On error nothing changes.
     #[inline]
     pub fn step(&mut self, t_ns: u64, rate: Vec3) -> Result<StepOutcome, StepError> {
+        self.step_sampled(t_ns, rate, RateSample::Instant)
+    }
+
+    /// [`Propagator::step`] for a rate that is `sample` (an instant or an
+    /// interval mean; see the module docs). On error nothing changes.
+    #[inline]
+    pub fn step_sampled(
+        &mut self,
+        t_ns: u64,
+        rate: Vec3,
+        sample: RateSample,
+    ) -> Result<StepOutcome, StepError> {
         let new = Knot { t_ns, rate };
         let s = &mut self.state;
         let len = usize::from(s.len).min(3);
@@ -351,18 +383,25 @@ impl Propagator {
             self.last_slope = None;
             return Ok(StepOutcome::Gap);
         }
-        // Only the coning fit uses the slopes; the other integrators skip the division.
-        let slope =
-            (self.config.integrator == Integrator::Coning).then(|| Slope::between(&prev1, &new));
-        s.q = advance(
-            &s.q,
-            self.last_slope.as_ref(),
-            slope.as_ref(),
-            &prev1,
-            &new,
-            &self.config,
-        );
-        self.last_slope = slope;
+        if sample == RateSample::Mean && self.config.integrator == Integrator::Coning {
+            let prev0 = (len >= 2).then(|| s.knots[len - 2]);
+            s.q = advance_mean_coning(&s.q, prev0.as_ref(), &prev1, &new, self.config.frame);
+            // The instant fit's cached slope is not used in this mode.
+            self.last_slope = None;
+        } else {
+            // Only the coning fit uses the slopes; the other integrators skip the division.
+            let slope = (self.config.integrator == Integrator::Coning)
+                .then(|| Slope::between(&prev1, &new));
+            s.q = advance(
+                &s.q,
+                self.last_slope.as_ref(),
+                slope.as_ref(),
+                &prev1,
+                &new,
+                &self.config,
+            );
+            self.last_slope = slope;
+        }
         if len == 3 {
             s.knots[0] = s.knots[1];
             s.knots[1] = s.knots[2];
@@ -415,6 +454,34 @@ fn advance(
         }
     };
     renormalized_product(q, &dq, cfg.frame).unwrap_or(*q)
+}
+
+/// One `coning` step for mean-rate samples: `φ_k = Δθ_k ± c Δθ_{k−1} × Δθ_k`
+/// (see the module docs); `prev0` is the sample before `prev1`, if any since
+/// the clock (re)started.
+#[inline]
+fn advance_mean_coning(
+    q: &Quat,
+    prev0: Option<&Knot>,
+    prev1: &Knot,
+    new: &Knot,
+    frame: GyroFrame,
+) -> Quat {
+    let h = ns_to_s(new.t_ns - prev1.t_ns);
+    let d = new.rate * h;
+    let phi = match prev0 {
+        Some(k0) => {
+            let h0 = ns_to_s(prev1.t_ns - k0.t_ns);
+            let c = h * h / (6.0 * h0 * (h0 + h));
+            let corr = (prev1.rate * h0).cross(&d) * c;
+            match frame {
+                GyroFrame::Body => d + corr,
+                GyroFrame::World => d - corr,
+            }
+        }
+        None => d,
+    };
+    renormalized_product(q, &from_rotation_vector(&phi), frame).unwrap_or(*q)
 }
 
 /// `normalise(q ⊗ dq)` (or `dq ⊗ q`) for a unit `dq`.

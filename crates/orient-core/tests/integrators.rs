@@ -1,13 +1,16 @@
 //! Accuracy of the integrators on trajectories with analytic answers:
-//! constant rate (closed form), the coning benchmark, world-frame rates, gaps.
+//! constant rate (closed form), the coning benchmark (instant and mean-rate
+//! samples), world-frame rates, gaps; and the estimator built on them
+//! (`estimator/`: `gyro` bit for bit, bias, `imu`/`marg`, BROAD accuracy).
 
 mod common;
+mod estimator;
 
 use common::*;
 use orient_core::integrate::{PropagatorConfig, integrate};
 use orient_core::quat::{Quat, Vec3, mul, quat};
 use orient_core::rotation::{angle_between, from_rotation_vector};
-use orient_core::{GyroFrame, Integrator, Propagator, StepOutcome};
+use orient_core::{GyroFrame, Integrator, Propagator, RateSample, StepOutcome};
 
 const ALL: [Integrator; 3] = [Integrator::Euler, Integrator::Exp, Integrator::Coning];
 
@@ -74,6 +77,113 @@ fn coning_benchmark_jittered_100hz() {
             err > 1e-3,
             "seed {seed}: exp error {err:e} should show the coning drift"
         );
+    }
+}
+
+/// The coning motion's exact mean body rate over `(t0, t1]` (s): the closed
+/// form of `∫ ω_b` (see `coning_body_rate`) divided by the interval.
+fn coning_mean_rate(om: f64, beta: f64, t0: f64, t1: f64) -> Vec3 {
+    let (sb, cb) = beta.sin_cos();
+    let h = t1 - t0;
+    Vec3::new(
+        sb * ((om * t1).cos() - (om * t0).cos()),
+        sb * ((om * t1).sin() - (om * t0).sin()),
+        om * (cb - 1.0) * h,
+    ) / h
+}
+
+/// The coning benchmark with each sample the exact mean rate over its
+/// interval (`rate_sample: mean`); the first sample's interval is taken as
+/// the nominal one before it.
+fn mean_coning_error(integrator: Integrator, frame_world: bool, times: &[u64]) -> f64 {
+    let (om, beta) = (2.0 * std::f64::consts::PI, 10f64.to_radians());
+    let q0 = coning_attitude(om, beta, 0.0);
+    let frame = if frame_world {
+        GyroFrame::World
+    } else {
+        GyroFrame::Body
+    };
+    let mut p = Propagator::new(q0, cfg(integrator, frame));
+    let s = |t: u64| t as f64 * 1e-9;
+    for (k, &t) in times.iter().enumerate() {
+        let t0 = if k == 0 { s(t) - 0.01 } else { s(times[k - 1]) };
+        let mut w = coning_mean_rate(om, beta, t0, s(t));
+        if frame_world {
+            // The mean world rate over the interval, by 8-point Gauss–Legendre
+            // per 1/8 of it (the world rate is R(t) ω_b(t)).
+            w = mean_world_rate(om, beta, t0, s(t));
+        }
+        p.step_sampled(t, w, RateSample::Mean).unwrap();
+    }
+    let t_end = s(*times.last().unwrap());
+    angle_between(&p.attitude(), &coning_attitude(om, beta, t_end))
+}
+
+fn mean_world_rate(om: f64, beta: f64, t0: f64, t1: f64) -> Vec3 {
+    // Gauss–Legendre 4-point nodes/weights on [−1, 1], over 8 sub-intervals.
+    let (x, wt) = (
+        [
+            -0.861_136_311_594_052_6,
+            -0.339_981_043_584_856_3,
+            0.339_981_043_584_856_3,
+            0.861_136_311_594_052_6,
+        ],
+        [
+            0.347_854_845_137_453_9,
+            0.652_145_154_862_546_1,
+            0.652_145_154_862_546_1,
+            0.347_854_845_137_453_9,
+        ],
+    );
+    let n = 8;
+    let hs = (t1 - t0) / n as f64;
+    let mut acc = Vec3::zeros();
+    for j in 0..n {
+        let c = t0 + (j as f64 + 0.5) * hs;
+        for i in 0..4 {
+            let t = c + 0.5 * hs * x[i];
+            let wb = coning_body_rate(om, beta, t);
+            let ww = orient_core::rotation::rotate(&coning_attitude(om, beta, t), &wb);
+            acc += ww * (0.5 * hs * wt[i]);
+        }
+    }
+    acc / (t1 - t0)
+}
+
+#[test]
+fn mean_rate_coning_benchmark_100hz_with_jitter() {
+    // Contract v1.1: coning with `mean` < 2e-5 rad, also with ±20 % jitter;
+    // exp about 3.7e-3.
+    for (seed, jitter) in [(1, 0.0), (2, 0.2), (3, 0.2), (4, 0.2)] {
+        let times = sample_times(100.0, 60.0, jitter, seed);
+        for world in [false, true] {
+            let err = mean_coning_error(Integrator::Coning, world, &times);
+            assert!(
+                err < 2e-5,
+                "seed {seed} world {world}: coning/mean error {err:e} rad"
+            );
+            let err = mean_coning_error(Integrator::Exp, world, &times);
+            assert!(
+                (3.0e-3..4.5e-3).contains(&err),
+                "seed {seed} world {world}: exp/mean error {err:e} rad, expected about 3.7e-3"
+            );
+        }
+    }
+}
+
+#[test]
+fn mean_rate_leaves_euler_and_exp_unchanged() {
+    let times = sample_times(100.0, 5.0, 0.2, 9);
+    let (om, beta) = (2.0 * std::f64::consts::PI, 10f64.to_radians());
+    for integrator in [Integrator::Euler, Integrator::Exp] {
+        let mut a = Propagator::new(quat(0.0, 0.0, 0.0, 1.0), cfg(integrator, GyroFrame::Body));
+        let mut b = a.clone();
+        for &t in &times {
+            let w = coning_body_rate(om, beta, t as f64 * 1e-9);
+            a.step(t, w).unwrap();
+            b.step_sampled(t, w, RateSample::Mean).unwrap();
+        }
+        assert_eq!(a.attitude(), b.attitude(), "{integrator:?}");
     }
 }
 

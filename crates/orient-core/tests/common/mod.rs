@@ -68,3 +68,4 @@ pub fn sample_times(hz: f64, duration_s: f64, jitter: f64, seed: u64) -> Vec<u64
     }
     out
 }
+pub mod broad;

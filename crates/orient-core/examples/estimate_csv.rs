@@ -1,0 +1,58 @@
+//! Runs the estimator over one BROAD-style CSV (see `shared/data/README.md`).
+//!
+//! `cargo run --release -p orient-core --example estimate_csv -- KIND FILE [--out]`
+//! with KIND `gyro` | `gyro-bias` | `imu` | `marg` (default parameters,
+//! `rate_sample: mean`, `coning`): prints BROAD's figures and the NEES, or with
+//! `--out` one line per sample `qx,qy,qz,qw` (for `bench/estimation/`).
+
+#[path = "../tests/common/broad.rs"]
+mod broad;
+
+use orient_core::{EstimatorConfig, EstimatorKind};
+use std::io::Write;
+
+fn config(kind: &str) -> Result<EstimatorConfig, String> {
+    let (kind, estimate_bias) = match kind {
+        "gyro" => (EstimatorKind::Gyro, false),
+        "gyro-bias" => (EstimatorKind::Gyro, true),
+        "imu" => (EstimatorKind::Imu, true),
+        "marg" => (EstimatorKind::Marg, true),
+        other => return Err(format!("unknown kind {other}")),
+    };
+    Ok(broad::default_config(kind, estimate_bias))
+}
+
+fn main() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (Some(kind), Some(path)) = (args.first(), args.get(1)) else {
+        return Err("usage: estimate_csv KIND FILE [--out]".into());
+    };
+    let trial = broad::load(std::path::Path::new(path))?;
+    let (qs, covs) = broad::run(&trial, config(kind)?);
+    if args.iter().any(|a| a == "--out") {
+        let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+        for q in &qs {
+            let c = q.coords;
+            writeln!(out, "{:.17e},{:.17e},{:.17e},{:.17e}", c.x, c.y, c.z, c.w)
+                .map_err(|e| e.to_string())?;
+        }
+        return Ok(());
+    }
+    let align = if kind == "marg" {
+        broad::Align::None
+    } else {
+        broad::Align::HeadingAtStart
+    };
+    let e = broad::errors(&trial, &qs, &covs, align);
+    println!(
+        "{:40} total {:6.3}  heading {:6.3}  incl {:6.3}  nees {:6.2} (incl {:.2}, heading {:.2})",
+        trial.name,
+        e.total_deg,
+        e.heading_deg,
+        e.inclination_deg,
+        e.nees,
+        e.nees_inclination,
+        e.nees_heading
+    );
+    Ok(())
+}

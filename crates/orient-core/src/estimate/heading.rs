@@ -1,0 +1,188 @@
+//! Heading from the magnetometer (`marg`), with disturbance rejection (after
+//! VQF and x-io Fusion). The field, seen in the tilt-corrected frame, should
+//! point north (+y, ENU); the heading correction `δ` (a rotation about the
+//! world z axis) follows it at [`TAU_MAG_S`](super::params::TAU_MAG_S).
+//!
+//! A disturbance is a field whose norm or dip leaves the reference (learnt
+//! while undisturbed). During one the heading is not corrected (the gyro
+//! carries it), for at most [`MAG_MAX_REJECTION_S`] (then at a reduced gain);
+//! a new field that stays consistent while the body moves for [`MAG_NEW_S`]
+//! becomes the reference (recovery: a magnet that stays, a new room).
+
+use super::params::{
+    Gains, MAG_DIP_TH, MAG_MAX_REJECTION_S, MAG_MIN_UNDISTURBED_S, MAG_NEW_MIN_GYRO, MAG_NEW_S,
+    MAG_NORM_TH, MAG_REJECTION_FACTOR,
+};
+use super::persist::{Reader, push_flag};
+use crate::quat::Vec3;
+use std::f64::consts::PI;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Heading {
+    /// Rotation about the world z axis applied after the tilt correction (rad).
+    pub delta: f64,
+    /// Whether `delta` was taken from a magnetometer sample yet.
+    pub started: bool,
+    /// Current (lightly low-passed) norm and dip of the field.
+    cur: [f64; 2],
+    /// The reference norm and dip.
+    reference: [f64; 2],
+    /// A candidate new reference, and how long it held while moving (s).
+    candidate: [f64; 2],
+    candidate_s: f64,
+    /// A disturbance is detected now.
+    pub disturbed: bool,
+    /// How long the field has looked undisturbed (s).
+    undisturbed_s: f64,
+    /// Time spent rejecting (s), refilled while undisturbed.
+    rejected_s: f64,
+}
+
+/// What one magnetometer sample did to the heading.
+pub(crate) enum HeadingUpdate {
+    /// The heading was taken from this sample (the first).
+    Started,
+    /// Corrected with gain `k` (fraction of the heading error removed).
+    Corrected(f64),
+    /// Not corrected (disturbed, or no horizontal field).
+    Rejected,
+}
+
+fn wrap(a: f64) -> f64 {
+    let mut a = a % (2.0 * PI);
+    if a > PI {
+        a -= 2.0 * PI;
+    } else if a < -PI {
+        a += 2.0 * PI;
+    }
+    a
+}
+
+fn norm_dip(m: &Vec3) -> [f64; 2] {
+    let n = m.norm();
+    [n, m.z.atan2(m.x.hypot(m.y))]
+}
+
+fn consistent(a: &[f64; 2], reference: &[f64; 2]) -> bool {
+    (a[0] - reference[0]).abs() <= MAG_NORM_TH * reference[0]
+        && (a[1] - reference[1]).abs() <= MAG_DIP_TH
+}
+
+impl Heading {
+    pub(crate) fn new(delta: f64, started: bool) -> Self {
+        Self {
+            delta,
+            started,
+            cur: [0.0; 2],
+            reference: [0.0; 2],
+            candidate: [0.0; 2],
+            candidate_s: 0.0,
+            disturbed: false,
+            undisturbed_s: 0.0,
+            rejected_s: 0.0,
+        }
+    }
+
+    /// One magnetometer sample `m` in the tilt-corrected frame; `gyro_norm`
+    /// the current rate (rad/s); `dt` the interval (s).
+    pub(crate) fn step(&mut self, m: &Vec3, gyro_norm: f64, dt: f64, g: &Gains) -> HeadingUpdate {
+        let horizontal = m.x.hypot(m.y);
+        if !horizontal.is_finite() || horizontal <= 1e-9 * m.norm().max(f64::MIN_POSITIVE) {
+            return HeadingUpdate::Rejected;
+        }
+        let measured = m.x.atan2(m.y);
+        let nd = norm_dip(m);
+        if !self.reference[0].is_normal() {
+            // First sample: it is the reference and the heading.
+            self.cur = nd;
+            self.reference = nd;
+            self.candidate = nd;
+        } else {
+            let k = g.k_mag_current;
+            self.cur[0] += k * (nd[0] - self.cur[0]);
+            self.cur[1] += k * (nd[1] - self.cur[1]);
+        }
+        if !self.started {
+            self.delta = measured;
+            self.started = true;
+            return HeadingUpdate::Started;
+        }
+        self.detect(gyro_norm, dt, g);
+        let mut k = g.k_mag;
+        if self.disturbed {
+            if self.rejected_s <= MAG_MAX_REJECTION_S {
+                self.rejected_s += dt;
+                return HeadingUpdate::Rejected;
+            }
+            k /= MAG_REJECTION_FACTOR;
+        } else {
+            self.rejected_s = (self.rejected_s - MAG_REJECTION_FACTOR * dt).max(0.0);
+        }
+        self.delta = wrap(self.delta + k * wrap(measured - self.delta));
+        HeadingUpdate::Corrected(k)
+    }
+
+    fn detect(&mut self, gyro_norm: f64, dt: f64, g: &Gains) {
+        if consistent(&self.cur, &self.reference) {
+            self.undisturbed_s += dt;
+            if self.undisturbed_s >= MAG_MIN_UNDISTURBED_S {
+                self.disturbed = false;
+            }
+        } else {
+            self.undisturbed_s = 0.0;
+            self.disturbed = true;
+        }
+        if !self.disturbed {
+            let k = g.k_mag_ref;
+            self.reference[0] += k * (self.cur[0] - self.reference[0]);
+            self.reference[1] += k * (self.cur[1] - self.reference[1]);
+            self.candidate = self.cur;
+            self.candidate_s = 0.0;
+            return;
+        }
+        if consistent(&self.cur, &self.candidate) {
+            let k = g.k_mag_ref;
+            self.candidate[0] += k * (self.cur[0] - self.candidate[0]);
+            self.candidate[1] += k * (self.cur[1] - self.candidate[1]);
+            if gyro_norm >= MAG_NEW_MIN_GYRO {
+                self.candidate_s += dt;
+            }
+        } else {
+            self.candidate = self.cur;
+            self.candidate_s = 0.0;
+        }
+        if self.candidate_s >= MAG_NEW_S {
+            self.reference = self.candidate;
+            self.candidate_s = 0.0;
+            self.disturbed = false;
+            self.undisturbed_s = MAG_MIN_UNDISTURBED_S;
+            self.rejected_s = 0.0;
+        }
+    }
+
+    pub(crate) fn save(&self, w: &mut Vec<f64>) {
+        w.push(self.delta);
+        push_flag(w, self.started);
+        w.extend_from_slice(&self.cur);
+        w.extend_from_slice(&self.reference);
+        w.extend_from_slice(&self.candidate);
+        w.push(self.candidate_s);
+        push_flag(w, self.disturbed);
+        w.push(self.undisturbed_s);
+        w.push(self.rejected_s);
+    }
+
+    pub(crate) fn load(r: &mut Reader<'_>) -> Option<Self> {
+        Some(Self {
+            delta: r.f64()?,
+            started: r.flag()?,
+            cur: [r.f64()?, r.f64()?],
+            reference: [r.f64()?, r.f64()?],
+            candidate: [r.f64()?, r.f64()?],
+            candidate_s: r.f64()?,
+            disturbed: r.flag()?,
+            undisturbed_s: r.f64()?,
+            rejected_s: r.f64()?,
+        })
+    }
+}

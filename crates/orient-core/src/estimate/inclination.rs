@@ -1,0 +1,96 @@
+//! Inclination from the accelerometer (after VQF): the specific force is
+//! rotated into the almost-inertial frame of the gyro integration and
+//! low-passed there ([`TAU_ACC_S`](super::params::TAU_ACC_S)), where gravity
+//! stands still and linear accelerations (tapping, vibration, braking, the
+//! centripetal part of a rotation) average out; each sample, the correction
+//! `q_a` (inertial → world) is turned so that the low-passed force points up.
+
+use super::lowpass::LowPass;
+use super::params::Gains;
+use super::persist::{Reader, push_quat};
+use crate::quat::{Quat, Vec3, identity, mul, normalize};
+use crate::rotation::{from_rotation_vector, rotate};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Inclination {
+    /// The low-passed specific force in the inertial frame (m/s²).
+    lp: LowPass,
+    /// The correction from the inertial frame to the world (tilt only).
+    pub q_a: Quat,
+}
+
+impl Inclination {
+    /// Starts from the first accelerometer sample `acc_i` (in the inertial
+    /// frame) with correction `q_a`.
+    pub(crate) fn new(acc_i: Vec3, q_a: Quat) -> Self {
+        Self {
+            lp: LowPass::at(acc_i),
+            q_a,
+        }
+    }
+
+    /// A correction that levels `acc_i` (in the inertial frame) with no yaw of
+    /// its own: roll and pitch from the force, yaw 0.
+    pub(crate) fn level(acc_i: &Vec3) -> Quat {
+        let n = acc_i.normalize();
+        // The shortest rotation taking n to +z, composed so that its yaw is 0:
+        // roll = atan2(n_y, n_z), pitch = atan2(−n_x, √(n_y² + n_z²)).
+        let roll = n.y.atan2(n.z);
+        let pitch = (-n.x).atan2(n.y.hypot(n.z));
+        crate::rotation::from_euler(&crate::rotation::Euler {
+            roll,
+            pitch,
+            yaw: 0.0,
+        })
+    }
+
+    /// The low-passed specific force (inertial frame, m/s²).
+    pub(crate) fn low_passed(&self) -> Vec3 {
+        self.lp.out()
+    }
+
+    /// Restarts the low-pass at `acc_i` (after a gap).
+    pub(crate) fn restart(&mut self, acc_i: Vec3) {
+        self.lp = LowPass::at(acc_i);
+    }
+
+    /// One accelerometer sample in the inertial frame; returns the world-frame
+    /// rotation vector of the correction applied (z component 0).
+    pub(crate) fn step(&mut self, acc_i: Vec3, g: &Gains) -> Vec3 {
+        let lp = self.lp.step(acc_i, &g.acc_lp);
+        let a = rotate(&self.q_a, &lp);
+        let norm = a.norm();
+        if !norm.is_finite() || norm <= 1e-9 {
+            return Vec3::zeros();
+        }
+        let n = a / norm;
+        // Rotation taking n to +z: axis n × z = (n_y, −n_x, 0), angle atan2(|n_xy|, n_z).
+        let s = n.x.hypot(n.y);
+        if s < 1e-15 {
+            return Vec3::zeros();
+        }
+        let angle = s.atan2(n.z);
+        let c = Vec3::new(n.y / s, -n.x / s, 0.0) * angle;
+        if let Some(q) = normalize(&mul(&from_rotation_vector(&c), &self.q_a)) {
+            self.q_a = q;
+        }
+        c
+    }
+
+    pub(crate) fn save(&self, w: &mut Vec<f64>) {
+        self.lp.save(w);
+        push_quat(w, &self.q_a);
+    }
+
+    pub(crate) fn load(r: &mut Reader<'_>) -> Option<Self> {
+        let lp = LowPass::load(r)?;
+        let q = r.quat()?;
+        // Stored unit (kept as it was, bit for bit); anything else is foreign.
+        let q_a = if (crate::quat::norm(&q) - 1.0).abs() < 1e-6 {
+            q
+        } else {
+            identity()
+        };
+        Some(Self { lp, q_a })
+    }
+}

@@ -1,0 +1,104 @@
+//! Second-order Butterworth low-pass of a 3-vector for variable sample
+//! intervals (bilinear transform with pre-warping, coefficients per interval;
+//! cutoff `√2 / (2π τ)` for a time constant `τ`, as VQF defines it).
+
+use crate::quat::Vec3;
+use std::f64::consts::{PI, SQRT_2};
+
+/// One interval's coefficients (`b1 = 2 b0`, `b2 = b0`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ButterCoef {
+    b0: f64,
+    a1: f64,
+    a2: f64,
+    /// The interval is longer than the filter's memory: restart at the input.
+    reset: bool,
+}
+
+impl ButterCoef {
+    pub(crate) fn new(tau: f64, dt: f64) -> Self {
+        let fc = SQRT_2 / (2.0 * PI * tau);
+        let w = PI * fc * dt;
+        if !w.is_finite() || w <= 0.0 || w >= 1.2 {
+            return Self {
+                b0: 1.0,
+                a1: 0.0,
+                a2: 0.0,
+                reset: true,
+            };
+        }
+        let k = w.tan();
+        let norm = 1.0 / (1.0 + SQRT_2 * k + k * k);
+        Self {
+            b0: k * k * norm,
+            a1: 2.0 * (k * k - 1.0) * norm,
+            a2: (1.0 - SQRT_2 * k + k * k) * norm,
+            reset: false,
+        }
+    }
+}
+
+/// The filter's state (direct form II transposed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LowPass {
+    s1: Vec3,
+    s2: Vec3,
+    out: Vec3,
+    /// The state is to be settled on `out` with the next interval's
+    /// coefficients (after a start or a reset).
+    fresh: bool,
+}
+
+impl LowPass {
+    /// A filter that starts at steady state on `x`.
+    pub(crate) fn at(x: Vec3) -> Self {
+        Self {
+            s1: Vec3::zeros(),
+            s2: Vec3::zeros(),
+            out: x,
+            fresh: true,
+        }
+    }
+
+    /// Filters one sample; returns the output.
+    #[inline]
+    pub(crate) fn step(&mut self, x: Vec3, c: &ButterCoef) -> Vec3 {
+        if c.reset {
+            *self = Self::at(x);
+            return x;
+        }
+        if self.fresh {
+            // The state of a filter that has seen `out` forever (y = x):
+            // s2 = (b2 − a2) x, s1 = (b1 + b2 − a1 − a2) x.
+            self.s2 = self.out * (c.b0 - c.a2);
+            self.s1 = self.out * (3.0 * c.b0 - c.a1 - c.a2);
+            self.fresh = false;
+        }
+        let y = x * c.b0 + self.s1;
+        self.s1 = x * (2.0 * c.b0) - y * c.a1 + self.s2;
+        self.s2 = x * c.b0 - y * c.a2;
+        self.out = y;
+        y
+    }
+
+    /// The last output.
+    pub(crate) fn out(&self) -> Vec3 {
+        self.out
+    }
+
+    pub(crate) fn save(&self, w: &mut Vec<f64>) {
+        for v in [self.s1, self.s2, self.out] {
+            w.extend_from_slice(v.as_slice());
+        }
+        w.push(f64::from(u8::from(self.fresh)));
+    }
+
+    pub(crate) fn load(r: &mut super::persist::Reader<'_>) -> Option<Self> {
+        Some(Self {
+            s1: r.vec3()?,
+            s2: r.vec3()?,
+            out: r.vec3()?,
+            fresh: r.flag()?,
+        })
+    }
+}

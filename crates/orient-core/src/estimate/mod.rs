@@ -1,0 +1,458 @@
+//! Orientation estimation (contract v1.1, "Estimation"): the gyro propagation
+//! of [`crate::integrate`] plus gyro-bias estimation and, for `imu` and `marg`
+//! streams, accelerometer (inclination) and magnetometer (heading) correction.
+//!
+//! The `gyro` estimator with no bias estimation is [`Propagator`] exactly (bit
+//! for bit: the configured bias is subtracted from each rate, which is exact
+//! for a zero bias). Everything else is a complementary structure after VQF
+//! (Laidig & Seel 2023), written here from the paper's description:
+//! - the gyro (bias-corrected) is integrated into `q_i`, body → an
+//!   almost-inertial frame ([`Propagator`], any integrator, `rate_sample`);
+//! - [`inclination`]: the accelerometer, rotated into that frame and
+//!   low-passed there, turns a tilt correction `q_a` so that gravity points up;
+//! - [`heading`]: the magnetometer, in the tilt-corrected frame, turns a heading
+//!   correction `δ` about the world z axis towards north, unless disturbed;
+//! - the attitude is `Rz(δ) ⊗ q_a ⊗ q_i` (`imu`: `δ = 0`);
+//! - [`bias`]: a Kalman filter on the gyro bias, fed at [`rest`] by the
+//!   low-passed gyro and in motion by the inclination correction's rate;
+//! - [`covariance`]: the attitude error covariance those corrections leave.
+//!
+//! Parameters ([`params`]) are fixed: one set for every stream. The step
+//! allocates nothing.
+
+mod bias;
+mod covariance;
+mod heading;
+mod inclination;
+mod lowpass;
+mod params;
+mod persist;
+mod rest;
+
+pub use crate::integrate::RateSample;
+use crate::integrate::{
+    GyroFrame, Propagator, PropagatorConfig, PropagatorState, StepError, StepOutcome,
+};
+use crate::quat::{Quat, Vec3, conj, identity, mul, quat};
+use crate::rotation::{rotate, to_matrix};
+use bias::BiasFilter;
+use covariance::{CovStep, Covariance};
+use heading::{Heading, HeadingUpdate};
+use inclination::Inclination;
+use nalgebra::{Matrix2x3, Matrix3, Vector2};
+use params::{GRAVITY, Gains, HEADING_INIT, INCL_INIT};
+use persist::{LAYOUT_TAG, Reader, push_flag};
+use rest::Rest;
+
+/// Which sensors a stream fuses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum EstimatorKind {
+    /// Gyro only: the v1 propagation (optionally with bias estimation at rest).
+    #[default]
+    Gyro,
+    /// Gyro + accelerometer: inclination corrected, heading integrated. World ENU.
+    Imu,
+    /// Gyro + accelerometer + magnetometer: the whole attitude, ENU, y to magnetic north.
+    Marg,
+}
+
+/// Static settings of an [`Estimator`] (validated by the engine).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorConfig {
+    /// Which sensors are fused.
+    pub kind: EstimatorKind,
+    /// Integrator, gyro frame and gap of the propagation.
+    pub propagator: PropagatorConfig,
+    /// What a gyro sample is.
+    pub rate_sample: RateSample,
+    /// rad/s, subtracted from every rate (the start value when estimated).
+    pub gyro_bias: Vec3,
+    /// Whether the bias is estimated.
+    pub estimate_bias: bool,
+    /// The start attitude; `None`: `imu`/`marg` take it from the first
+    /// accelerometer (and magnetometer) sample, `gyro` starts at the identity.
+    pub initial_attitude: Option<Quat>,
+}
+
+/// One sample as the estimator takes it: time, gyro rate (rad/s, in the
+/// configured gyro frame) and, optionally, specific force (m/s²) and magnetic
+/// field (any unit, the same for the whole stream). All values finite
+/// (validated by the engine).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuSample {
+    /// ns, strictly increasing.
+    pub t_ns: u64,
+    /// rad/s.
+    pub gyro: Vec3,
+    /// m/s², body frame.
+    pub acc: Option<Vec3>,
+    /// Any unit, body frame.
+    pub mag: Option<Vec3>,
+}
+
+/// What a reader gets besides the attitude (contract: the attitude document's
+/// v1.1 fields).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimateView {
+    /// rad/s: the current bias estimate, or the configured value.
+    pub gyro_bias: Vec3,
+    /// rad/s: the largest standard deviation of the bias over the three axes;
+    /// `None` when the bias is not estimated.
+    pub gyro_bias_sigma: Option<f64>,
+    /// Rest detected at the newest sample.
+    pub rest: bool,
+    /// `marg`: a magnetic disturbance detected now; otherwise false.
+    pub mag_disturbed: bool,
+    /// rad², row-major, world frame (rotation vector of `q_true ⊗ q⁻¹`);
+    /// `None` where no uncertainty is kept. Symmetric positive semi-definite.
+    pub orientation_covariance: Option<[f64; 9]>,
+}
+
+/// The complete dynamic state of an [`Estimator`], as plain data, so an
+/// adapter can persist it and restore an estimator that continues bit for bit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatorState {
+    /// The gyro propagation's state (attitude and the last rate samples).
+    pub propagator: PropagatorState,
+    /// Everything else (bias, filters, covariance, rest detector), as numbers
+    /// whose layout is this module's ([`Estimator::restore`] reads it back;
+    /// an empty or foreign vector restores the start values). Integers and
+    /// flags are stored exactly (integers < 2⁵³).
+    pub filter: Vec<f64>,
+}
+
+/// Estimates one stream's attitude from its samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimator {
+    config: EstimatorConfig,
+    /// Integrates the bias-corrected gyro: the attitude itself for `gyro`, the
+    /// body → inertial-frame rotation `q_i` for `imu`/`marg`.
+    prop: Propagator,
+    f: Filter,
+}
+
+/// Everything besides the propagation (unused by a `gyro` stream that does
+/// not estimate its bias).
+#[derive(Debug, Clone, PartialEq)]
+struct Filter {
+    gains: Gains,
+    bias: BiasFilter,
+    rest: Rest,
+    /// `None` until the first usable accelerometer sample (`imu`/`marg`).
+    incl: Option<Inclination>,
+    heading: Heading,
+    cov: Covariance,
+}
+
+impl Filter {
+    fn new(config: &EstimatorConfig) -> Self {
+        let exact = config.initial_attitude.is_some();
+        // With an initial attitude the tilt correction starts at the identity
+        // (q_i is that attitude); the low-pass starts at the first sample.
+        let (incl_var, heading_var) = if exact {
+            (0.0, 0.0)
+        } else {
+            (INCL_INIT * INCL_INIT, 0.0)
+        };
+        Self {
+            gains: Gains::new(0.0),
+            bias: BiasFilter::new(config.gyro_bias),
+            rest: Rest::new(),
+            incl: None,
+            heading: Heading::new(0.0, exact || config.kind != EstimatorKind::Marg),
+            cov: Covariance::new(incl_var, heading_var),
+        }
+    }
+
+    /// `Rz(δ) ⊗ q_a ⊗ q_i` (`q_a ⊗ q_i` without a heading; `q_i` before the
+    /// first accelerometer sample).
+    fn compose(&self, kind: EstimatorKind, q_i: &Quat) -> Quat {
+        let Some(inc) = self.incl.as_ref() else {
+            return *q_i;
+        };
+        let q6 = mul(&inc.q_a, q_i);
+        if kind != EstimatorKind::Marg || !self.heading.started {
+            return q6;
+        }
+        let (s, c) = (0.5 * self.heading.delta).sin_cos();
+        let q = mul(&quat(0.0, 0.0, s, c), &q6);
+        crate::quat::normalize(&q).unwrap_or(q6)
+    }
+
+    fn save(&self, w: &mut Vec<f64>) {
+        w.push(self.gains.dt);
+        self.bias.save(w);
+        self.rest.save(w);
+        push_flag(w, self.incl.is_some());
+        self.incl
+            .unwrap_or_else(|| Inclination::new(Vec3::zeros(), identity()))
+            .save(w);
+        self.heading.save(w);
+        self.cov.save(w);
+    }
+
+    fn load(r: &mut Reader<'_>) -> Option<Self> {
+        let gains = Gains::new(r.f64()?);
+        let bias = BiasFilter::load(r)?;
+        let rest = Rest::load(r)?;
+        let has_incl = r.flag()?;
+        let incl = Inclination::load(r)?;
+        Some(Self {
+            gains,
+            bias,
+            rest,
+            incl: has_incl.then_some(incl),
+            heading: Heading::load(r)?,
+            cov: Covariance::load(r)?,
+        })
+    }
+}
+
+fn is_usable(v: &Vec3) -> bool {
+    let n = v.norm_squared();
+    n > 1e-18 && n.is_finite()
+}
+
+impl Estimator {
+    /// A fresh estimator.
+    #[must_use]
+    pub fn new(config: EstimatorConfig) -> Self {
+        let q0 = config.initial_attitude.unwrap_or_else(identity);
+        Self {
+            prop: Propagator::new(q0, Self::prop_config(&config)),
+            f: Filter::new(&config),
+            config,
+        }
+    }
+
+    /// The propagation's settings: the stream's, except that `imu`/`marg`
+    /// integrate body rates (a world-frame rate is rotated into the body
+    /// with the current estimate first).
+    fn prop_config(config: &EstimatorConfig) -> PropagatorConfig {
+        let mut p = config.propagator;
+        if config.kind != EstimatorKind::Gyro {
+            p.frame = GyroFrame::Body;
+        }
+        p
+    }
+
+    /// Whether this stream is the v1 propagation exactly.
+    fn is_plain(&self) -> bool {
+        self.config.kind == EstimatorKind::Gyro && !self.config.estimate_bias
+    }
+
+    /// Rebuilds an estimator from saved state (see [`EstimatorState`]).
+    #[must_use]
+    pub fn restore(config: EstimatorConfig, state: &EstimatorState) -> Self {
+        let mut r = Reader::new(&state.filter);
+        let f = (r.f64() == Some(LAYOUT_TAG))
+            .then(|| Filter::load(&mut r))
+            .flatten()
+            .filter(|_| r.is_empty())
+            .unwrap_or_else(|| Filter::new(&config));
+        Self {
+            prop: Propagator::restore(Self::prop_config(&config), state.propagator),
+            f,
+            config,
+        }
+    }
+
+    /// The dynamic state, as plain data.
+    #[must_use]
+    pub fn state(&self) -> EstimatorState {
+        let filter = if self.is_plain() {
+            Vec::new()
+        } else {
+            let mut w = vec![LAYOUT_TAG];
+            self.f.save(&mut w);
+            w
+        };
+        EstimatorState {
+            propagator: *self.prop.state(),
+            filter,
+        }
+    }
+
+    /// The static settings.
+    #[must_use]
+    pub fn config(&self) -> &EstimatorConfig {
+        &self.config
+    }
+
+    /// Checks that a sample at `t_ns` would be accepted, without changing anything.
+    pub fn check(&self, t_ns: u64) -> Result<(), StepError> {
+        self.prop.check(t_ns)
+    }
+
+    /// Applies one sample. On error nothing changes.
+    pub fn step(&mut self, s: &ImuSample) -> Result<StepOutcome, StepError> {
+        if self.is_plain() {
+            return self.prop.step_sampled(
+                s.t_ns,
+                s.gyro - self.config.gyro_bias,
+                self.config.rate_sample,
+            );
+        }
+        self.prop.check(s.t_ns)?;
+        let prev_t_ns = self.prop.last_t_ns();
+        let fused = self.config.kind != EstimatorKind::Gyro;
+        let mut rate = s.gyro - self.current_bias();
+        if fused && self.config.propagator.frame == GyroFrame::World {
+            rate = rotate(&conj(&self.attitude()), &rate);
+        }
+        let outcome = self
+            .prop
+            .step_sampled(s.t_ns, rate, self.config.rate_sample)?;
+        let dt = match (outcome, prev_t_ns) {
+            (StepOutcome::Integrated, Some(p)) => (s.t_ns - p) as f64 * 1e-9,
+            _ => 0.0,
+        };
+        let gap = outcome == StepOutcome::Gap;
+        self.filter_step(s, dt, gap);
+        Ok(outcome)
+    }
+
+    fn current_bias(&self) -> Vec3 {
+        if self.config.estimate_bias {
+            self.f.bias.b
+        } else {
+            self.config.gyro_bias
+        }
+    }
+
+    /// Everything after the propagation, for one sample (`dt` 0 for the first
+    /// sample and after a gap).
+    fn filter_step(&mut self, s: &ImuSample, dt: f64, gap: bool) {
+        let fused = self.config.kind != EstimatorKind::Gyro;
+        let f = &mut self.f;
+        if dt > 0.0 {
+            f.gains = f.gains.for_dt(dt);
+        }
+        let g = f.gains;
+        let acc = s.acc.filter(|a| fused && is_usable(a));
+        if gap {
+            f.rest.restart();
+        }
+        let bias_ref = if self.config.estimate_bias {
+            f.bias.b
+        } else {
+            self.config.gyro_bias
+        };
+        f.rest.step(s.gyro, acc, bias_ref, dt, &g);
+        let rest = f.rest.is_rest();
+        if self.config.estimate_bias {
+            f.bias.predict(dt);
+        }
+        let q_i = self.prop.attitude();
+        let mut k_incl = None;
+        if let Some(a) = acc {
+            let a_i = rotate(&q_i, &a);
+            match f.incl.as_mut() {
+                None => {
+                    let q_a = if self.config.initial_attitude.is_some() {
+                        identity()
+                    } else {
+                        Inclination::level(&a_i)
+                    };
+                    f.incl = Some(Inclination::new(a_i, q_a));
+                }
+                Some(inc) if gap || dt == 0.0 => inc.restart(a_i),
+                Some(inc) => {
+                    let c = inc.step(a_i, &g);
+                    f.cov.observe_acc(inc.low_passed().norm(), g.k_acc, GRAVITY);
+                    k_incl = Some(g.k_acc);
+                    if self.config.estimate_bias && !rest {
+                        let r = to_matrix(&mul(&inc.q_a, &q_i));
+                        let h = match self.config.propagator.frame {
+                            GyroFrame::Body => r.fixed_rows::<2>(0).into_owned(),
+                            GyroFrame::World => {
+                                Matrix3::<f64>::identity().fixed_rows::<2>(0).into_owned()
+                            }
+                        };
+                        let h: Matrix2x3<f64> = h;
+                        f.bias.motion_update(&h, Vector2::new(-c.x / dt, -c.y / dt));
+                    }
+                }
+            }
+        }
+        if let (true, Some(z)) = (self.config.estimate_bias && rest, f.rest.gyro_lp()) {
+            f.bias.rest_update(z);
+        }
+        let mut k_heading = None;
+        let mag = s
+            .mag
+            .filter(|m| self.config.kind == EstimatorKind::Marg && is_usable(m));
+        if let (Some(m), Some(inc)) = (mag, f.incl.as_ref()) {
+            let m6 = rotate(&mul(&inc.q_a, &q_i), &m);
+            match f.heading.step(&m6, self.prop.body_rate().norm(), dt, &g) {
+                HeadingUpdate::Started => {
+                    if self.config.initial_attitude.is_none() {
+                        f.cov.heading = HEADING_INIT * HEADING_INIT;
+                    }
+                }
+                HeadingUpdate::Corrected(k) => k_heading = Some(k),
+                HeadingUpdate::Rejected => {}
+            }
+        }
+        if fused && f.incl.is_some() {
+            let r = to_matrix(&f.compose(self.config.kind, &q_i));
+            let bias_world = if self.config.estimate_bias {
+                r * f.bias.p * r.transpose()
+            } else {
+                Matrix3::zeros()
+            };
+            f.cov.step(&CovStep {
+                dt,
+                bias_world,
+                rate: self.prop.body_rate().norm(),
+                k_incl,
+                k_heading,
+            });
+        }
+    }
+
+    /// `Rz(δ) ⊗ q_a ⊗ q_i` for the given `q_i`.
+    fn attitude_of(&self, q_i: &Quat) -> Quat {
+        self.f.compose(self.config.kind, q_i)
+    }
+
+    /// The attitude estimate (body → world), unit norm.
+    #[must_use]
+    pub fn attitude(&self) -> Quat {
+        if self.config.kind == EstimatorKind::Gyro {
+            return self.prop.attitude();
+        }
+        self.attitude_of(&self.prop.attitude())
+    }
+
+    /// The newest sample's time.
+    #[must_use]
+    pub fn last_t_ns(&self) -> Option<u64> {
+        self.prop.last_t_ns()
+    }
+
+    /// The bias-corrected body rate at the newest sample, body frame, rad/s.
+    #[must_use]
+    pub fn body_rate(&self) -> Vec3 {
+        self.prop.body_rate()
+    }
+
+    /// Its derivative, rad/s².
+    #[must_use]
+    pub fn body_angular_acceleration(&self) -> Vec3 {
+        self.prop.body_angular_acceleration()
+    }
+
+    /// Bias, rest, disturbance and covariance.
+    #[must_use]
+    pub fn view(&self) -> EstimateView {
+        let fused = self.config.kind != EstimatorKind::Gyro;
+        EstimateView {
+            gyro_bias: self.current_bias(),
+            gyro_bias_sigma: self.config.estimate_bias.then(|| self.f.bias.sigma()),
+            rest: !self.is_plain() && self.f.rest.is_rest(),
+            mag_disturbed: self.config.kind == EstimatorKind::Marg && self.f.heading.disturbed,
+            orientation_covariance: fused.then(|| self.f.cov.matrix()),
+        }
+    }
+}

@@ -1,0 +1,122 @@
+//! The estimator's fixed parameters (one set for every stream: tuned for the
+//! physics of MEMS IMUs, never per recording) and the per-interval gains
+//! derived from them, cached per sample interval.
+
+use super::lowpass::ButterCoef;
+use std::f64::consts::PI;
+
+const DEG: f64 = PI / 180.0;
+
+/// Time constant of the accelerometer low-pass in the almost-inertial frame (s):
+/// inclination follows the low-passed gravity direction (VQF's `tauAcc`).
+pub(crate) const TAU_ACC_S: f64 = 3.0;
+/// Time constant of the heading correction towards the magnetometer (s) (VQF's `tauMag`).
+pub(crate) const TAU_MAG_S: f64 = 9.0;
+
+/// Rest detection: low-pass of gyro and accelerometer (s).
+pub(crate) const REST_TAU_S: f64 = 0.5;
+/// Rest: largest deviation of the gyro from its low-pass, and of the low-passed
+/// gyro from the configured bias (rad/s).
+pub(crate) const REST_GYRO_RAD_S: f64 = 2.0 * DEG;
+/// Rest: largest deviation of the accelerometer from its low-pass (m/s²).
+pub(crate) const REST_ACC_M_S2: f64 = 0.5;
+/// Rest: how long the conditions must hold (s).
+pub(crate) const REST_MIN_S: f64 = 1.5;
+
+/// Bias: start standard deviation (rad/s).
+pub(crate) const BIAS_SIGMA_INIT: f64 = 0.5 * DEG;
+/// Bias: random walk (rad/s per √s): (0.1 °/s)² forgotten over 100 s.
+pub(crate) const BIAS_WALK_VAR_PER_S: f64 = (0.1 * DEG) * (0.1 * DEG) / 1000.0;
+/// Bias: per-sample noise of the rest measurement (the low-passed gyro), rad/s.
+pub(crate) const BIAS_REST_NOISE: f64 = 0.6 * DEG;
+/// Bias: per-sample noise of the motion measurement (the inclination
+/// correction's rate), rad/s.
+pub(crate) const BIAS_MOTION_NOISE: f64 = 4.5 * DEG;
+/// Bias: a motion innovation is clipped to this (rad/s).
+pub(crate) const BIAS_CLIP: f64 = 2.0 * DEG;
+
+/// Magnetometer: low-pass of the current norm and dip (s).
+pub(crate) const MAG_CURRENT_TAU_S: f64 = 0.05;
+/// Magnetometer: low-pass of the reference norm and dip while undisturbed (s).
+pub(crate) const MAG_REF_TAU_S: f64 = 20.0;
+/// Magnetometer: a relative norm change above this is a disturbance.
+pub(crate) const MAG_NORM_TH: f64 = 0.1;
+/// Magnetometer: a dip change above this is a disturbance (rad).
+pub(crate) const MAG_DIP_TH: f64 = 10.0 * DEG;
+/// Magnetometer: a disturbance ends after this long undisturbed (s).
+pub(crate) const MAG_MIN_UNDISTURBED_S: f64 = 0.5;
+/// Magnetometer: a new steady field is taken as the reference after this much
+/// time moving (gyro above [`MAG_NEW_MIN_GYRO`]) while it stays consistent (s).
+pub(crate) const MAG_NEW_S: f64 = 20.0;
+/// Magnetometer: the rate that counts as moving for [`MAG_NEW_S`] (rad/s).
+pub(crate) const MAG_NEW_MIN_GYRO: f64 = 20.0 * DEG;
+/// Magnetometer: the longest stretch without heading correction during a
+/// disturbance (s); after it the heading is corrected at a reduced gain.
+pub(crate) const MAG_MAX_REJECTION_S: f64 = 60.0;
+/// Magnetometer: the gain divisor after [`MAG_MAX_REJECTION_S`], and how much
+/// faster the rejection budget refills while undisturbed.
+pub(crate) const MAG_REJECTION_FACTOR: f64 = 2.0;
+
+/// Covariance: gyro noise density (rad/s/√Hz).
+pub(crate) const GYRO_NOISE: f64 = 0.01 * DEG;
+/// Covariance: gyro scale-factor and axis-misalignment error (relative): the
+/// attitude drifts by this fraction of the rotation.
+pub(crate) const GYRO_SCALE_ERR: f64 = 0.0005;
+/// Covariance: floor of the inclination error from the accelerometer (rad):
+/// calibration and misalignment.
+pub(crate) const INCL_FLOOR: f64 = 0.25 * DEG;
+/// Covariance: the inclination error per m/s² of low-passed linear
+/// acceleration (`| |a| − g |`, low-passed over [`TAU_ACC_S`]), rad per m/s².
+pub(crate) const INCL_PER_LIN_ACC: f64 = 1.0 / 9.81;
+/// Covariance: floor of the heading error from the magnetometer (rad): field
+/// inhomogeneity, soft iron.
+pub(crate) const HEADING_FLOOR: f64 = 0.8 * DEG;
+/// Covariance: inclination uncertainty taken from one accelerometer sample (rad).
+pub(crate) const INCL_INIT: f64 = 3.0 * DEG;
+/// Covariance: heading uncertainty taken from one magnetometer sample (rad).
+pub(crate) const HEADING_INIT: f64 = 6.0 * DEG;
+/// Covariance: no variance exceeds this (rad²): an angle error is at most π.
+pub(crate) const VAR_MAX: f64 = PI * PI;
+
+/// Standard gravity (m/s²), for the linear-acceleration proxy.
+pub(crate) const GRAVITY: f64 = 9.81;
+
+/// Everything that depends on the sample interval, computed once per interval
+/// length (recomputed when it changes by more than 0.1 %; the cache key is the
+/// interval it was computed for, so a restored estimator recomputes the same).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Gains {
+    /// The interval these are for (s); 0 before the first.
+    pub dt: f64,
+    pub acc_lp: ButterCoef,
+    pub rest_lp: ButterCoef,
+    /// First-order gains `1 − exp(−dt/τ)`.
+    pub k_acc: f64,
+    pub k_mag: f64,
+    pub k_mag_current: f64,
+    pub k_mag_ref: f64,
+}
+
+impl Gains {
+    pub(crate) fn new(dt: f64) -> Self {
+        let k = |tau: f64| -(-dt / tau).exp_m1();
+        Self {
+            dt,
+            acc_lp: ButterCoef::new(TAU_ACC_S, dt),
+            rest_lp: ButterCoef::new(REST_TAU_S, dt),
+            k_acc: k(TAU_ACC_S),
+            k_mag: k(TAU_MAG_S),
+            k_mag_current: k(MAG_CURRENT_TAU_S),
+            k_mag_ref: k(MAG_REF_TAU_S),
+        }
+    }
+
+    /// The gains for `dt`, reusing these when `dt` is within 0.1 %.
+    pub(crate) fn for_dt(&self, dt: f64) -> Self {
+        if (dt - self.dt).abs() <= 1e-3 * self.dt {
+            *self
+        } else {
+            Self::new(dt)
+        }
+    }
+}

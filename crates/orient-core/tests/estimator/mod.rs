@@ -1,0 +1,307 @@
+//! The estimator (`orient_core::estimate`): the `gyro` mode is the v1
+//! propagation bit for bit, state round trips continue bit for bit, bias at
+//! rest, `imu`/`marg` on synthetic motion with known truth, robustness, and
+//! the accuracy bounds on the BROAD recordings (`broad.rs`).
+
+mod broad;
+mod robust;
+
+use crate::common::SplitMix;
+use orient_core::integrate::PropagatorConfig;
+use orient_core::quat::{Quat, Vec3, conj, identity, mul, quat};
+use orient_core::rotation::{angle_between, from_rotation_vector, rotate};
+use orient_core::{
+    Estimator, EstimatorConfig, EstimatorKind, GyroFrame, ImuSample, Integrator, Propagator,
+    RateSample,
+};
+
+pub(crate) use crate::common::broad::default_config as config;
+
+#[test]
+fn gyro_mode_is_the_propagator_bit_for_bit() {
+    let mut rng = SplitMix(42);
+    for integrator in [Integrator::Euler, Integrator::Exp, Integrator::Coning] {
+        for frame in [GyroFrame::Body, GyroFrame::World] {
+            let pc = PropagatorConfig {
+                integrator,
+                frame,
+                max_gap_ns: 50_000_000,
+            };
+            let q0 = orient_core::quat::normalize(&quat(0.1, -0.2, 0.3, 0.9)).unwrap();
+            let mut p = Propagator::new(q0, pc);
+            let mut e = Estimator::new(EstimatorConfig {
+                kind: EstimatorKind::Gyro,
+                propagator: pc,
+                rate_sample: RateSample::Instant,
+                gyro_bias: Vec3::zeros(),
+                estimate_bias: false,
+                initial_attitude: Some(q0),
+            });
+            let mut t = 0u64;
+            for _ in 0..5000 {
+                // Random intervals (some gaps), random rates, random acc/mag (ignored).
+                t += 1 + (rng.next_u64() % 60_000_000);
+                let w = Vec3::new(rng.symmetric(), rng.symmetric(), rng.symmetric()) * 20.0;
+                let acc = Some(Vec3::new(rng.symmetric(), rng.symmetric(), 9.81));
+                let a = p.step(t, w);
+                let b = e.step(&ImuSample {
+                    t_ns: t,
+                    gyro: w,
+                    acc,
+                    mag: None,
+                });
+                assert_eq!(a, b);
+                assert_eq!(
+                    p.attitude().coords,
+                    e.attitude().coords,
+                    "{integrator:?} {frame:?}"
+                );
+                assert_eq!(p.body_rate(), e.body_rate());
+                assert_eq!(p.body_angular_acceleration(), e.body_angular_acceleration());
+            }
+            // A refused sample changes nothing, and the error is the propagator's.
+            assert_eq!(
+                p.step(t, Vec3::zeros()),
+                e.step(&ImuSample {
+                    t_ns: t,
+                    gyro: Vec3::zeros(),
+                    acc: None,
+                    mag: None
+                })
+            );
+            let v = e.view();
+            assert_eq!(v.orientation_covariance, None);
+            assert_eq!(v.gyro_bias_sigma, None);
+            assert!(!v.rest && !v.mag_disturbed);
+        }
+    }
+}
+
+/// A smooth, rich motion (body → world) and its body rate by central difference.
+pub(crate) fn motion(t: f64) -> Quat {
+    let a = from_rotation_vector(&Vec3::new(
+        0.6 * (0.7 * t).sin(),
+        0.5 * (0.45 * t).cos() - 0.5,
+        0.0,
+    ));
+    let yaw = from_rotation_vector(&Vec3::new(0.0, 0.0, 1.3 * (0.21 * t).sin() + 0.3 * t));
+    mul(&yaw, &a)
+}
+
+pub(crate) fn motion_rate(t: f64) -> Vec3 {
+    crate::common::numeric_body_rate(motion, t)
+}
+
+pub(crate) const MAG_WORLD: Vec3 = Vec3::new(0.0, 20.0, -40.0);
+
+/// Samples of `motion` (or rest where `still`), 200 Hz, with a gyro bias,
+/// exact acc (gravity only) and mag.
+pub(crate) fn synthetic(
+    duration_s: f64,
+    bias: Vec3,
+    still: impl Fn(f64) -> bool,
+) -> Vec<(ImuSample, Quat)> {
+    let mut out = Vec::new();
+    let n = (duration_s * 200.0) as u64;
+    let mut q_rest = motion(0.0);
+    for k in 0..=n {
+        let t = k as f64 / 200.0;
+        let (q, w) = if still(t) {
+            (q_rest, Vec3::zeros())
+        } else {
+            q_rest = motion(t);
+            (motion(t), motion_rate(t))
+        };
+        let c = conj(&q);
+        out.push((
+            ImuSample {
+                t_ns: k * 5_000_000,
+                gyro: w + bias,
+                acc: Some(rotate(&c, &Vec3::new(0.0, 0.0, 9.81))),
+                mag: Some(rotate(&c, &MAG_WORLD)),
+            },
+            q,
+        ));
+    }
+    out
+}
+
+#[test]
+fn gyro_bias_is_estimated_at_rest() {
+    let bias = Vec3::new(0.01, -0.02, 0.015); // about 1 °/s
+    let data = synthetic(10.0, bias, |_| true);
+    let mut e = Estimator::new(config(EstimatorKind::Gyro, true));
+    for (s, _) in &data {
+        e.step(s).unwrap();
+    }
+    let v = e.view();
+    assert!(v.rest, "a still gyro is rest");
+    assert!(
+        (v.gyro_bias - bias).amax() < 2e-4,
+        "bias {:?} vs {bias:?}",
+        v.gyro_bias
+    );
+    let sigma = v.gyro_bias_sigma.unwrap();
+    assert!(sigma > 0.0 && sigma < 1e-3, "sigma {sigma}");
+    assert!(
+        e.body_rate().amax() < 3e-4,
+        "the reported rate is bias-corrected"
+    );
+    // Without estimation the same stream keeps the configured bias and drifts.
+    let mut plain = Estimator::new(config(EstimatorKind::Gyro, false));
+    for (s, _) in &data {
+        plain.step(s).unwrap();
+    }
+    assert_eq!(plain.view().gyro_bias, Vec3::zeros());
+    assert!(angle_between(&plain.attitude(), &identity()) > 0.2);
+    assert!(angle_between(&e.attitude(), &identity()) < 0.05);
+}
+
+fn run(kind: EstimatorKind, data: &[(ImuSample, Quat)]) -> Estimator {
+    let mut e = Estimator::new(config(kind, true));
+    for (s, _) in data {
+        e.step(s).unwrap();
+    }
+    e
+}
+
+/// Inclination part of the error `q_est ⊗ q_true⁻¹` (rad).
+fn inclination_error(est: &Quat, truth: &Quat) -> f64 {
+    let d = mul(est, &conj(truth));
+    let (w, z) = (d.coords.w, d.coords.z);
+    2.0 * (w * w + z * z).sqrt().min(1.0).acos()
+}
+
+#[test]
+fn imu_starts_level_from_the_first_acc_sample_with_yaw_zero() {
+    let data = synthetic(0.01, Vec3::zeros(), |_| true);
+    let mut e = Estimator::new(config(EstimatorKind::Imu, true));
+    e.step(&data[0].0).unwrap();
+    let q = e.attitude();
+    assert!(inclination_error(&q, &data[0].1) < 1e-9);
+    assert!(orient_core::rotation::to_euler(&q).yaw.abs() < 1e-12);
+}
+
+#[test]
+fn marg_starts_from_the_first_acc_and_mag_sample() {
+    let data = synthetic(0.01, Vec3::zeros(), |_| true);
+    let mut e = Estimator::new(config(EstimatorKind::Marg, true));
+    e.step(&data[0].0).unwrap();
+    assert!(angle_between(&e.attitude(), &data[0].1) < 1e-9);
+}
+
+#[test]
+fn imu_and_marg_track_a_biased_gyro_in_motion() {
+    // 5 s rest, then 120 s of motion: the bias (about 0.6 °/s) is found and
+    // the attitude follows the truth.
+    let bias = Vec3::new(0.008, -0.01, 0.006);
+    let data = synthetic(125.0, bias, |t| t < 5.0);
+    for kind in [EstimatorKind::Imu, EstimatorKind::Marg] {
+        let e = run(kind, &data);
+        let truth = data.last().unwrap().1;
+        let incl = inclination_error(&e.attitude(), &truth);
+        assert!(
+            incl < 0.3f64.to_radians(),
+            "{kind:?}: inclination error {} deg",
+            incl.to_degrees()
+        );
+        let b = e.view().gyro_bias;
+        assert!(
+            (b - bias).amax() < 0.1f64.to_radians(),
+            "{kind:?}: bias {b:?} vs {bias:?}"
+        );
+        if kind == EstimatorKind::Marg {
+            let err = angle_between(&e.attitude(), &truth);
+            assert!(
+                err < 0.5f64.to_radians(),
+                "marg: error {} deg",
+                err.to_degrees()
+            );
+            assert!(!e.view().mag_disturbed);
+        }
+    }
+}
+
+#[test]
+fn initial_attitude_is_taken_as_exact() {
+    let data = synthetic(20.0, Vec3::zeros(), |_| false);
+    let q0 = data[0].1;
+    for kind in [EstimatorKind::Imu, EstimatorKind::Marg] {
+        let mut c = config(kind, true);
+        c.initial_attitude = Some(q0);
+        let mut e = Estimator::new(c);
+        e.step(&data[0].0).unwrap();
+        assert_eq!(e.attitude(), q0, "{kind:?}");
+        let p = e.view().orientation_covariance.unwrap();
+        assert!(p.iter().all(|&x| x == 0.0), "{kind:?}: exact start: {p:?}");
+        for (s, _) in &data[1..] {
+            e.step(s).unwrap();
+        }
+        let err = angle_between(&e.attitude(), &data.last().unwrap().1);
+        assert!(
+            err < 0.2f64.to_radians(),
+            "{kind:?}: {} deg",
+            err.to_degrees()
+        );
+    }
+}
+
+#[test]
+fn imu_heading_variance_grows_and_marg_stays_bounded() {
+    let data = synthetic(60.0, Vec3::new(0.005, 0.0, -0.004), |t| t < 2.0);
+    let mut imu = Estimator::new(config(EstimatorKind::Imu, true));
+    let mut marg = Estimator::new(config(EstimatorKind::Marg, true));
+    let mut last_h = 0.0;
+    for (i, (s, _)) in data.iter().enumerate() {
+        imu.step(s).unwrap();
+        marg.step(s).unwrap();
+        let h = imu.view().orientation_covariance.unwrap()[8];
+        assert!(h >= last_h, "imu heading variance shrank at sample {i}");
+        last_h = h;
+    }
+    let pm = marg.view().orientation_covariance.unwrap();
+    assert!(last_h > 2.0 * pm[8], "imu {last_h} vs marg {}", pm[8]);
+}
+
+#[test]
+fn state_round_trip_continues_bit_for_bit() {
+    let data = synthetic(40.0, Vec3::new(0.01, 0.0, -0.01), |t| {
+        t < 3.0 || (20.0..23.0).contains(&t)
+    });
+    for kind in [EstimatorKind::Gyro, EstimatorKind::Imu, EstimatorKind::Marg] {
+        for split in [1, 2, 150, 700, 4100] {
+            let c = config(kind, true);
+            let mut a = Estimator::new(c);
+            for (s, _) in &data[..split] {
+                a.step(s).unwrap();
+            }
+            let mut b = Estimator::restore(c, &a.state());
+            assert_eq!(a.state(), b.state(), "{kind:?} split {split}");
+            for (s, _) in &data[split..] {
+                a.step(s).unwrap();
+                b.step(s).unwrap();
+                assert_eq!(
+                    a.attitude().coords,
+                    b.attitude().coords,
+                    "{kind:?} split {split}"
+                );
+                assert_eq!(a.view(), b.view());
+            }
+            assert_eq!(a.state(), b.state());
+        }
+    }
+}
+
+#[test]
+fn foreign_or_empty_filter_state_restores_the_start_values() {
+    let c = config(EstimatorKind::Marg, true);
+    let fresh = Estimator::new(c);
+    for filter in [vec![], vec![1.0, 2.0], vec![f64::NAN; 200]] {
+        let st = orient_core::EstimatorState {
+            propagator: fresh.state().propagator,
+            filter,
+        };
+        let r = Estimator::restore(c, &st);
+        assert_eq!(r.state(), fresh.state());
+    }
+}
