@@ -28,6 +28,27 @@ fn main() -> Result<(), String> {
         return Err("usage: estimate_csv KIND FILE [--out]".into());
     };
     let trial = broad::load(std::path::Path::new(path))?;
+    if args.iter().any(|a| a == "--stats") {
+        let mut e = orient_core::Estimator::new(config(kind)?);
+        let (mut rest, mut dist, mut n) = (0, 0, 0);
+        for s in &trial.samples {
+            let _ = e.step(s);
+            let v = e.view();
+            rest += usize::from(v.rest);
+            dist += usize::from(v.mag_disturbed);
+            n += 1;
+        }
+        let v = e.view();
+        println!(
+            "{}: rest {:.1} %, mag disturbed {:.1} %, final bias {:?} sigma {:?}",
+            trial.name,
+            100.0 * rest as f64 / n as f64,
+            100.0 * dist as f64 / n as f64,
+            v.gyro_bias,
+            v.gyro_bias_sigma
+        );
+        return Ok(());
+    }
     let (qs, covs) = broad::run(&trial, config(kind)?);
     if args.iter().any(|a| a == "--out") {
         let mut out = std::io::BufWriter::new(std::io::stdout().lock());

@@ -10,8 +10,8 @@
 //! becomes the reference (recovery: a magnet that stays, a new room).
 
 use super::params::{
-    Gains, MAG_DIP_TH, MAG_MAX_REJECTION_S, MAG_MIN_UNDISTURBED_S, MAG_NEW_MIN_GYRO, MAG_NEW_S,
-    MAG_NORM_TH, MAG_REJECTION_FACTOR,
+    Gains, MAG_DIP_TH, MAG_GATE_SIGMAS, MAG_HEADING_NOISE, MAG_MAX_REJECTION_S,
+    MAG_MIN_UNDISTURBED_S, MAG_NEW_MIN_GYRO, MAG_NEW_S, MAG_NORM_TH, MAG_REJECTION_FACTOR,
 };
 use super::persist::{Reader, push_flag};
 use crate::quat::Vec3;
@@ -85,7 +85,14 @@ impl Heading {
 
     /// One magnetometer sample `m` in the tilt-corrected frame; `gyro_norm`
     /// the current rate (rad/s); `dt` the interval (s).
-    pub(crate) fn step(&mut self, m: &Vec3, gyro_norm: f64, dt: f64, g: &Gains) -> HeadingUpdate {
+    pub(crate) fn step(
+        &mut self,
+        m: &Vec3,
+        gyro_norm: f64,
+        heading_var: f64,
+        dt: f64,
+        g: &Gains,
+    ) -> HeadingUpdate {
         let horizontal = m.x.hypot(m.y);
         if !horizontal.is_finite() || horizontal <= 1e-9 * m.norm().max(f64::MIN_POSITIVE) {
             return HeadingUpdate::Rejected;
@@ -108,8 +115,16 @@ impl Heading {
             return HeadingUpdate::Started;
         }
         self.detect(gyro_norm, dt, g);
+        let innovation = wrap(measured - self.delta);
+        // A heading far outside what the heading's own uncertainty allows is
+        // a disturbance too (a field that turns with the body keeps its norm
+        // and dip); the gate widens as the uncertainty grows while rejecting.
+        let gate = MAG_GATE_SIGMAS
+            * MAG_GATE_SIGMAS
+            * (heading_var + MAG_HEADING_NOISE * MAG_HEADING_NOISE);
+        let outlier = innovation * innovation > gate;
         let mut k = g.k_mag;
-        if self.disturbed {
+        if self.disturbed || outlier {
             if self.rejected_s <= MAG_MAX_REJECTION_S {
                 self.rejected_s += dt;
                 return HeadingUpdate::Rejected;
@@ -118,7 +133,7 @@ impl Heading {
         } else {
             self.rejected_s = (self.rejected_s - MAG_REJECTION_FACTOR * dt).max(0.0);
         }
-        self.delta = wrap(self.delta + k * wrap(measured - self.delta));
+        self.delta = wrap(self.delta + k * innovation);
         HeadingUpdate::Corrected(k)
     }
 

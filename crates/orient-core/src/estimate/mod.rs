@@ -384,7 +384,8 @@ impl Estimator {
             .filter(|m| self.config.kind == EstimatorKind::Marg && is_usable(m));
         if let (Some(m), Some(inc)) = (mag, f.incl.as_ref()) {
             let m6 = rotate(&mul(&inc.q_a, &q_i), &m);
-            match f.heading.step(&m6, self.prop.body_rate().norm(), dt, &g) {
+            let rate = self.prop.body_rate().norm();
+            match f.heading.step(&m6, rate, f.cov.heading, dt, &g) {
                 HeadingUpdate::Started => {
                     if self.config.initial_attitude.is_none() {
                         f.cov.heading = HEADING_INIT * HEADING_INIT;

@@ -31,7 +31,7 @@ pub(crate) const BIAS_WALK_VAR_PER_S: f64 = (0.1 * DEG) * (0.1 * DEG) / 1000.0;
 pub(crate) const BIAS_REST_NOISE: f64 = 0.6 * DEG;
 /// Bias: per-sample noise of the motion measurement (the inclination
 /// correction's rate), rad/s.
-pub(crate) const BIAS_MOTION_NOISE: f64 = 4.5 * DEG;
+pub(crate) const BIAS_MOTION_NOISE: f64 = 3.0 * DEG;
 /// Bias: a motion innovation is clipped to this (rad/s).
 pub(crate) const BIAS_CLIP: f64 = 2.0 * DEG;
 
@@ -43,6 +43,11 @@ pub(crate) const MAG_REF_TAU_S: f64 = 20.0;
 pub(crate) const MAG_NORM_TH: f64 = 0.1;
 /// Magnetometer: a dip change above this is a disturbance (rad).
 pub(crate) const MAG_DIP_TH: f64 = 10.0 * DEG;
+/// Magnetometer: a heading innovation beyond this many standard deviations
+/// (of the heading estimate and one sample's heading) is rejected.
+pub(crate) const MAG_GATE_SIGMAS: f64 = 3.0;
+/// Magnetometer: the spread of one sample's heading (rad).
+pub(crate) const MAG_HEADING_NOISE: f64 = 2.0 * DEG;
 /// Magnetometer: a disturbance ends after this long undisturbed (s).
 pub(crate) const MAG_MIN_UNDISTURBED_S: f64 = 0.5;
 /// Magnetometer: a new steady field is taken as the reference after this much

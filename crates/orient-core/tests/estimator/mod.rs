@@ -94,8 +94,9 @@ pub(crate) fn motion_rate(t: f64) -> Vec3 {
 
 pub(crate) const MAG_WORLD: Vec3 = Vec3::new(0.0, 20.0, -40.0);
 
-/// Samples of `motion` (or rest where `still`), 200 Hz, with a gyro bias,
-/// exact acc (gravity only) and mag.
+/// Samples of `motion` (held still where `still`), 200 Hz, with a gyro bias,
+/// exact acc (gravity only) and mag. The rate of sample k is the rate at its
+/// instant; at 200 Hz the difference from the interval mean is negligible here.
 pub(crate) fn synthetic(
     duration_s: f64,
     bias: Vec3,
@@ -103,14 +104,15 @@ pub(crate) fn synthetic(
 ) -> Vec<(ImuSample, Quat)> {
     let mut out = Vec::new();
     let n = (duration_s * 200.0) as u64;
-    let mut q_rest = motion(0.0);
+    // The motion's own clock runs only while moving, so the truth is continuous.
+    let mut tm = 0.0;
     for k in 0..=n {
         let t = k as f64 / 200.0;
         let (q, w) = if still(t) {
-            (q_rest, Vec3::zeros())
+            (motion(tm), Vec3::zeros())
         } else {
-            q_rest = motion(t);
-            (motion(t), motion_rate(t))
+            tm += if k == 0 { 0.0 } else { 1.0 / 200.0 };
+            (motion(tm), motion_rate(tm))
         };
         let c = conj(&q);
         out.push((
@@ -304,4 +306,51 @@ fn foreign_or_empty_filter_state_restores_the_start_values() {
         let r = Estimator::restore(c, &st);
         assert_eq!(r.state(), fresh.state());
     }
+}
+
+#[test]
+fn marg_rejects_a_magnetic_disturbance_and_recovers_from_a_wrong_heading() {
+    let data = synthetic(200.0, Vec3::zeros(), |t| t < 3.0);
+    // 1. A magnet near the sensor for 10 s (a field of twice the earth's, fixed
+    // in the world): flagged, and the heading stays good.
+    let mut e = Estimator::new(config(EstimatorKind::Marg, true));
+    let mut flagged = 0;
+    for (k, (s, q)) in data.iter().enumerate().take(12_000) {
+        let t = k as f64 / 200.0;
+        let mut s = *s;
+        if (30.0..40.0).contains(&t) {
+            let extra = rotate(&conj(q), &Vec3::new(60.0, 30.0, 10.0));
+            s.mag = s.mag.map(|m| m + extra);
+            flagged += usize::from(e.view().mag_disturbed);
+        }
+        e.step(&s).unwrap();
+        if (30.0..45.0).contains(&t) {
+            let err = angle_between(&e.attitude(), q);
+            assert!(
+                err < 1.5f64.to_radians(),
+                "t {t}: {} deg during the disturbance",
+                err.to_degrees()
+            );
+        }
+    }
+    assert!(
+        flagged > 1500,
+        "disturbance flagged on {flagged} of 2000 samples"
+    );
+    // 2. A start heading 90° off, given as exact: the magnetometer wins in the end.
+    let mut c = config(EstimatorKind::Marg, true);
+    c.initial_attitude = Some(mul(
+        &from_rotation_vector(&Vec3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2)),
+        &data[0].1,
+    ));
+    let mut e = Estimator::new(c);
+    for (s, _) in &data {
+        e.step(s).unwrap();
+    }
+    let err = angle_between(&e.attitude(), &data.last().unwrap().1);
+    assert!(
+        err < 1f64.to_radians(),
+        "after 200 s: {} deg",
+        err.to_degrees()
+    );
 }
