@@ -127,11 +127,45 @@ def run_ours(runner, kind, path):
     return xyzw[:, [3, 0, 1, 2]]
 
 
+def run_http(url, kind, name, d):
+    """The same recording through a running daemon: PUT a stream, POST the
+    samples in 1,000-sample JSON batches, read the attitudes back from
+    GET /v1/streams/{id}/history (paged by next_t_ns). Returns (N,4) wxyz."""
+    sid = f"broad-{kind}-{name}"[:128]
+    base = url.rstrip("/") + f"/v1/streams/{sid}"
+
+    def call(method, u, body=None):
+        data = None if body is None else json.dumps(body).encode()
+        req = urllib.request.Request(u, data=data, method=method,
+                                     headers={"Content-Type": "application/json"})
+        with urllib.request.urlopen(req) as r:
+            return json.loads(r.read() or b"null")
+
+    call("PUT", base, {"estimator": kind, "max_gap_s": 1.0, "history_s": 3600.0})
+    t, g, a, m = d["t"], d["gyr"], d["acc"], d["mag"]
+    for i in range(0, len(t), 1000):
+        batch = [{"t_ns": int(t[k]), "gyro": g[k].tolist(), "acc": a[k].tolist(), "mag": m[k].tolist()}
+                 for k in range(i, min(i + 1000, len(t)))]
+        call("POST", base + "/samples", {"samples": batch})
+    by_t = {}
+    frm = int(t[0])
+    while frm is not None:
+        page = call("GET", base + f"/history?from_t_ns={frm}")
+        for e in page["samples"]:
+            by_t[e["t_ns"]] = e["quaternion"]
+        frm = page.get("next_t_ns")
+    call("DELETE", base)
+    xyzw = np.array([by_t[int(x)] for x in t], float)
+    return xyzw[:, [3, 0, 1, 2]]
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", default=os.path.join(os.path.dirname(__file__), "../../../../../shared/data/broad"))
     ap.add_argument("--runner", required=True, help="path of the estimate_csv example binary")
     ap.add_argument("--json", help="write all figures to this file")
+    ap.add_argument("--http", metavar="URL",
+                    help="also run ours through a daemon at URL (POST + /history) and compare")
     args = ap.parse_args()
     paths = sorted(glob.glob(os.path.join(args.data, "*.csv")))
     if not paths:
@@ -149,6 +183,9 @@ def main():
         r["fusion6d"] = errors(run_fusion(d, False), d["truth"], d["movement"], True)
         r["marg"] = errors(run_ours(args.runner, "marg", p), d["truth"], d["movement"], False)
         r["imu"] = errors(run_ours(args.runner, "imu", p), d["truth"], d["movement"], True)
+        if args.http:
+            r["http_marg"] = errors(run_http(args.http, "marg", name, d), d["truth"], d["movement"], False)
+            r["http_imu"] = errors(run_http(args.http, "imu", name, d), d["truth"], d["movement"], True)
         rows.append(r)
         print(name, json.dumps({k: v for k, v in r.items() if k != "trial"}), file=sys.stderr)
     report(rows)
@@ -172,6 +209,16 @@ def report(rows):
     f = lambda e: f"{e['total']:.2f} / {e['heading']:.2f} / {e['inclination']:.2f}"
     for r in rows:
         print(f"| {r['trial']} | {f(r['marg'])} | {f(r['vqf9d'])} | {f(r['imu'])} | {f(r['vqf6d'])} |")
+    if "http_marg" in rows[0]:
+        print()
+        print("| trial | marg total in-process | marg total over HTTP | imu inclination in-process | imu inclination over HTTP |")
+        print("|---|---:|---:|---:|---:|")
+        for r in rows:
+            print(f"| {r['trial']} | {r['marg']['total']:.4f} | {r['http_marg']['total']:.4f} | "
+                  f"{r['imu']['inclination']:.4f} | {r['http_imu']['inclination']:.4f} |")
+        diff = max(abs(r[f"http_{k}"][m] - r[k][m]) for r in rows for k in ("marg", "imu")
+                   for m in ("total", "heading", "inclination"))
+        print(f"largest difference HTTP vs in-process: {diff:.2e} deg")
     worst = max(r["marg"]["total"] / r["vqf9d"]["total"] for r in rows)
     print()
     print(f"worst marg/VQF 9D total ratio: {worst:.3f}")

@@ -19,7 +19,7 @@ use super::params::{
     VAR_MAX,
 };
 use super::persist::Reader;
-use nalgebra::Matrix3;
+use crate::quat::Vec3;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Covariance {
@@ -34,8 +34,8 @@ pub(crate) struct Covariance {
 /// Per-interval inputs of [`Covariance::step`].
 pub(crate) struct CovStep {
     pub dt: f64,
-    /// The bias covariance rotated into the world ((rad/s)²).
-    pub bias_world: Matrix3<f64>,
+    /// The diagonal of the bias covariance rotated into the world ((rad/s)²).
+    pub bias_world: Vec3,
     /// The body's rotation rate (rad/s).
     pub rate: f64,
     /// The inclination correction's gain this sample, if any.
@@ -82,10 +82,10 @@ impl Covariance {
     pub(crate) fn step(&mut self, s: &CovStep) {
         let scale = GYRO_SCALE_ERR * s.rate;
         let scale2 = scale * scale;
-        let d_xy = (0.5 * (s.bias_world[(0, 0)] + s.bias_world[(1, 1)]) + 0.5 * scale2)
+        let d_xy = (0.5 * (s.bias_world.x + s.bias_world.y) + 0.5 * scale2)
             .max(0.0)
             .sqrt();
-        let d_z = (s.bias_world[(2, 2)] + 0.5 * scale2).max(0.0).sqrt();
+        let d_z = (s.bias_world.z + 0.5 * scale2).max(0.0).sqrt();
         let white = GYRO_NOISE * GYRO_NOISE * s.dt;
         let incl = drift(self.incl, d_xy, s.dt, white);
         self.incl = clamp(match s.k_incl {

@@ -60,7 +60,7 @@ fn wrap(a: f64) -> f64 {
 
 fn norm_dip(m: &Vec3) -> [f64; 2] {
     let n = m.norm();
-    [n, m.z.atan2(m.x.hypot(m.y))]
+    [n, m.z.atan2((m.x * m.x + m.y * m.y).sqrt())]
 }
 
 fn consistent(a: &[f64; 2], reference: &[f64; 2]) -> bool {
@@ -93,7 +93,7 @@ impl Heading {
         dt: f64,
         g: &Gains,
     ) -> HeadingUpdate {
-        let horizontal = m.x.hypot(m.y);
+        let horizontal = (m.x * m.x + m.y * m.y).sqrt();
         if !horizontal.is_finite() || horizontal <= 1e-9 * m.norm().max(f64::MIN_POSITIVE) {
             return HeadingUpdate::Rejected;
         }

@@ -65,7 +65,7 @@ impl Inclination {
         }
         let n = a / norm;
         // Rotation taking n to +z: axis n × z = (n_y, −n_x, 0), angle atan2(|n_xy|, n_z).
-        let s = n.x.hypot(n.y);
+        let s = (n.x * n.x + n.y * n.y).sqrt();
         if s < 1e-15 {
             return Vec3::zeros();
         }

@@ -345,6 +345,7 @@ impl Estimator {
         }
         let q_i = self.prop.attitude();
         let mut k_incl = None;
+        let mut correction = None;
         if let Some(a) = acc {
             let a_i = rotate(&q_i, &a);
             match f.incl.as_mut() {
@@ -361,19 +362,22 @@ impl Estimator {
                     let c = inc.step(a_i, &g);
                     f.cov.observe_acc(inc.low_passed().norm(), g.k_acc, GRAVITY);
                     k_incl = Some(g.k_acc);
-                    if self.config.estimate_bias && !rest {
-                        let r = to_matrix(&mul(&inc.q_a, &q_i));
-                        let h = match self.config.propagator.frame {
-                            GyroFrame::Body => r.fixed_rows::<2>(0).into_owned(),
-                            GyroFrame::World => {
-                                Matrix3::<f64>::identity().fixed_rows::<2>(0).into_owned()
-                            }
-                        };
-                        let h: Matrix2x3<f64> = h;
-                        f.bias.motion_update(&h, Vector2::new(-c.x / dt, -c.y / dt));
-                    }
+                    correction = Some(c);
                 }
             }
+        }
+        // The tilt-corrected attitude and its matrix, once per sample: the
+        // bias's motion update, the magnetometer and the covariance use them.
+        let q6 = f.incl.as_ref().map(|inc| mul(&inc.q_a, &q_i));
+        let r6 = q6.as_ref().map(to_matrix);
+        if let (Some(c), Some(r), true) =
+            (correction, r6.as_ref(), self.config.estimate_bias && !rest)
+        {
+            let h: Matrix2x3<f64> = match self.config.propagator.frame {
+                GyroFrame::Body => r.fixed_rows::<2>(0).into_owned(),
+                GyroFrame::World => Matrix3::<f64>::identity().fixed_rows::<2>(0).into_owned(),
+            };
+            f.bias.motion_update(&h, Vector2::new(-c.x / dt, -c.y / dt));
         }
         if let (true, Some(z)) = (self.config.estimate_bias && rest, f.rest.gyro_lp()) {
             f.bias.rest_update(z);
@@ -382,8 +386,8 @@ impl Estimator {
         let mag = s
             .mag
             .filter(|m| self.config.kind == EstimatorKind::Marg && is_usable(m));
-        if let (Some(m), Some(inc)) = (mag, f.incl.as_ref()) {
-            let m6 = rotate(&mul(&inc.q_a, &q_i), &m);
+        if let (Some(m), Some(q6)) = (mag, q6.as_ref()) {
+            let m6 = rotate(q6, &m);
             let rate = self.prop.body_rate().norm();
             match f.heading.step(&m6, rate, f.cov.heading, dt, &g) {
                 HeadingUpdate::Started => {
@@ -395,12 +399,17 @@ impl Estimator {
                 HeadingUpdate::Rejected => {}
             }
         }
-        if fused && f.incl.is_some() {
-            let r = to_matrix(&f.compose(self.config.kind, &q_i));
+        if let (true, Some(r)) = (fused, r6.as_ref()) {
+            // The diagonal of R P Rᵀ: the heading rotation about z leaves its
+            // zz entry and xx + yy unchanged, so the tilt-corrected R serves.
             let bias_world = if self.config.estimate_bias {
-                r * f.bias.p * r.transpose()
+                let p = &f.bias.p;
+                Vec3::from_fn(|i, _| {
+                    let row = r.row(i);
+                    (row * p * row.transpose())[(0, 0)]
+                })
             } else {
-                Matrix3::zeros()
+                Vec3::zeros()
             };
             f.cov.step(&CovStep {
                 dt,
