@@ -64,17 +64,30 @@ impl Inclination {
             return Vec3::zeros();
         }
         let n = a / norm;
-        // Rotation taking n to +z: axis n × z = (n_y, −n_x, 0), angle atan2(|n_xy|, n_z).
-        let s = (n.x * n.x + n.y * n.y).sqrt();
-        if s < 1e-15 {
-            return Vec3::zeros();
+        // The shortest rotation taking n to +z, without trigonometry: for unit
+        // u, v it is the quaternion (u × v, 1 + u·v) normalised; here
+        // u × z = (n_y, −n_x, 0), u·z = n_z. Its rotation vector (returned, for
+        // the bias update) is 2 atan2(|v|, w) v̂ ≈ 2 v / w for the small
+        // corrections of every sample after the first.
+        let w = 1.0 + n.z;
+        if w < 1e-6 {
+            // Force pointing down: a half turn about any horizontal axis.
+            let c = Vec3::new(std::f64::consts::PI, 0.0, 0.0);
+            self.q_a = normalize(&mul(&from_rotation_vector(&c), &self.q_a)).unwrap_or(self.q_a);
+            return c;
         }
-        let angle = s.atan2(n.z);
-        let c = Vec3::new(n.y / s, -n.x / s, 0.0) * angle;
-        if let Some(q) = normalize(&mul(&from_rotation_vector(&c), &self.q_a)) {
+        let inv = 1.0 / (2.0 * w).sqrt();
+        let dq = crate::quat::quat(n.y * inv, -n.x * inv, 0.0, w * inv);
+        if let Some(q) = normalize(&mul(&dq, &self.q_a)) {
             self.q_a = q;
         }
-        c
+        let v = Vec3::new(n.y, -n.x, 0.0);
+        let s = v.norm();
+        if s < 0.1 {
+            v * (2.0 / w)
+        } else {
+            v * (2.0 * s.atan2(w) / s)
+        }
     }
 
     pub(crate) fn save(&self, w: &mut Vec<f64>) {
