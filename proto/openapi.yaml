@@ -124,8 +124,11 @@ paths:
       summary: Create the stream, or replace (reset) it.
       description: |
         Every member is optional (an empty body takes every default).
-        Replacing resets the attitude, history and counters; the `shm_key`
-        stays the same for the stream's life, across restarts.
+        Replacing resets the attitude, history and counters. The `shm_key`
+        is FNV-1a 64 of the id: the same for the same id, across restarts and
+        after a delete and re-create. FNV-1a can be collided on purpose: a
+        create whose key another live stream has is refused with 409 (the
+        detail names that stream); replacing a stream keeps its key.
       security:
         - bearer: [admin]
       requestBody:
@@ -161,6 +164,11 @@ paths:
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "403": { $ref: "#/components/responses/Forbidden" }
+        "409":
+          description: Another live stream has this id's `shm_key` (an FNV-1a 64 collision).
+          content:
+            application/problem+json:
+              schema: { $ref: "#/components/schemas/Problem" }
         "413": { $ref: "#/components/responses/TooLarge" }
         "415": { $ref: "#/components/responses/UnsupportedMediaType" }
         "422": { $ref: "#/components/responses/Unprocessable" }
@@ -523,13 +531,25 @@ components:
       type: object
       additionalProperties: false
       properties:
-        mass: { type: [number, "null"], minimum: 0, description: kg }
+        mass: { type: [number, "null"], minimum: 0, maximum: 1.0e12, description: "kg, at most 1e12 (422 beyond)" }
         point:
-          description: m, body coordinates.
-          oneOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
+          description: m, body coordinates, each |component| at most 1e7 (422 beyond).
+          oneOf: [{ $ref: "#/components/schemas/BoundedPoint" }, { type: "null" }]
         point_velocity:
-          description: m/s, body coordinates, relative to the body.
-          oneOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
+          description: m/s, body coordinates, relative to the body, each |component| at most 1e8 (422 beyond).
+          oneOf: [{ $ref: "#/components/schemas/BoundedVelocity" }, { type: "null" }]
+    BoundedPoint:
+      description: m; the bound keeps every fictitious force a finite number.
+      type: array
+      minItems: 3
+      maxItems: 3
+      items: { type: number, minimum: -1.0e7, maximum: 1.0e7 }
+    BoundedVelocity:
+      description: m/s; the bound keeps every fictitious force a finite number.
+      type: array
+      minItems: 3
+      maxItems: 3
+      items: { type: number, minimum: -1.0e8, maximum: 1.0e8 }
     StreamConfigRequest:
       description: Every member optional (`null` is absent); unknown members are 400.
       type: object
@@ -600,9 +620,10 @@ components:
         config: { $ref: "#/components/schemas/StreamConfig" }
         shm_key:
           description: |
-            Identifies the stream on shared memory; the same for the stream's
-            life, across restarts. A full u64 (may exceed 2^53: parse it as an
-            integer).
+            Identifies the stream on shared memory: FNV-1a 64 of the id, so the
+            same for the same id, across restarts and after a delete and
+            re-create (no two live streams share one: see PUT's 409). A full
+            u64 (may exceed 2^53: parse it as an integer).
           type: integer
           format: uint64
           minimum: 0
@@ -648,7 +669,9 @@ components:
       required: [batches]
       properties:
         batches:
+          description: At most 10,000 batches a request (more is 413).
           type: array
+          maxItems: 10000
           items: { $ref: "#/components/schemas/StreamSamples" }
     ProtobufSampleBatch:
       description: |

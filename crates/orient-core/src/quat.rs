@@ -146,15 +146,30 @@ pub fn inverse(q: &Quat) -> Option<Quat> {
     }
 }
 
-/// `q / ‖q‖`, or `None` when the norm is zero or not finite.
+/// `q / ‖q‖`, or `None` when `q` is zero or has a non-finite component.
+///
+/// Every finite non-zero `q` has a direction, and gets it as a unit quaternion
+/// to rounding (a few ulps), however large or small its components: where
+/// `‖q‖²` would overflow, underflow or lose bits as a subnormal (components
+/// beyond about 1e±150), `q` is first divided by its largest |component|
+/// (a scaled norm, as LAPACK's `dnrm2` does), so the squares stay in `[0, 4]`.
 #[must_use]
 pub fn normalize(q: &Quat) -> Option<Quat> {
-    let n = norm(q);
-    if n > 0.0 && n.is_finite() {
-        Some(scale(1.0 / n, q))
-    } else {
-        None
+    // ‖q‖² within 2^±1000: a normal number, far from overflow, so the
+    // one-pass `1/√‖q‖²` is exact to rounding (the usual, fast case).
+    const SAFE_LO_2: f64 = f64::from_bits((1023 - 1000) << 52); // 2^-1000
+    const SAFE_HI_2: f64 = f64::from_bits((1023 + 1000) << 52); // 2^1000
+    let n2 = norm_squared(q);
+    if (SAFE_LO_2..=SAFE_HI_2).contains(&n2) {
+        return Some(scale(1.0 / n2.sqrt(), q));
     }
+    let m = q.coords.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    if !(m > 0.0 && m.is_finite()) || !q.coords.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    // Each component of `s` is in [-1, 1] and the largest is ±1: ‖s‖ ∈ [1, 2].
+    let s = Quaternion::from(q.coords / m);
+    Some(scale(1.0 / norm(&s), &s))
 }
 
 /// The "dot product" quaternion of eq. 4.4: `(0, v1 · v2)` — a scalar

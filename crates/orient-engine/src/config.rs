@@ -16,6 +16,18 @@ pub const MAX_HISTORY_S: f64 = 3600.0;
 /// The longest `max_gap_s` accepted, s (one day).
 pub const MAX_GAP_LIMIT_S: f64 = 86_400.0;
 
+/// The largest body mass accepted, kg (a large ship is 1e8 kg). With the
+/// bounds below and `max_rate` ≤ 1e4 rad/s, every fictitious force stays
+/// below about 1e40 N, far from f64's 1.8e308 (without bounds, `mass` and
+/// `point` of 1e300 made the forces infinite and their JSON `null`).
+pub const MAX_BODY_MASS_KG: f64 = 1.0e12;
+/// The largest |component| of the body's point accepted, m (Earth's radius
+/// is 6.4e6 m).
+pub const MAX_BODY_POINT_M: f64 = 1.0e7;
+/// The largest |component| of the point's velocity accepted, m/s (light is
+/// 3e8 m/s).
+pub const MAX_BODY_VELOCITY_MPS: f64 = 1.0e8;
+
 /// The body's point of interest, as the user wrote it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RawBody {
@@ -72,29 +84,55 @@ impl Body {
     pub fn patched(&self, p: &RawBody) -> Result<Self, ConfigError> {
         let mass_kg = match p.mass {
             None => self.mass_kg,
-            Some(m) if m.is_finite() && m >= 0.0 => m,
+            Some(m) if (0.0..=MAX_BODY_MASS_KG).contains(&m) => m,
             Some(m) => {
                 return Err(ConfigError::OutOfRange {
                     field: "body.mass",
                     value: m,
-                    allowed: "finite and >= 0 kg",
+                    allowed: ">= 0 and <= 1e12 kg",
                 });
             }
         };
         Ok(Self {
             mass_kg,
-            point_m: finite_vec("body.point", p.point)?.unwrap_or(self.point_m),
-            point_velocity_mps: finite_vec("body.point_velocity", p.point_velocity)?
-                .unwrap_or(self.point_velocity_mps),
+            point_m: bounded_vec(
+                "body.point",
+                p.point,
+                MAX_BODY_POINT_M,
+                "each |component| <= 1e7 m",
+            )?
+            .unwrap_or(self.point_m),
+            point_velocity_mps: bounded_vec(
+                "body.point_velocity",
+                p.point_velocity,
+                MAX_BODY_VELOCITY_MPS,
+                "each |component| <= 1e8 m/s",
+            )?
+            .unwrap_or(self.point_velocity_mps),
         })
     }
 }
 
-fn finite_vec(field: &'static str, v: Option<[f64; 3]>) -> Result<Option<Vec3>, ConfigError> {
+/// A finite vector whose components are within `±max`.
+fn bounded_vec(
+    field: &'static str,
+    v: Option<[f64; 3]>,
+    max: f64,
+    allowed: &'static str,
+) -> Result<Option<Vec3>, ConfigError> {
     match v {
         None => Ok(None),
-        Some(a) if a.iter().all(|x| x.is_finite()) => Ok(Some(Vec3::from(a))),
-        Some(value) => Err(ConfigError::NonFiniteVector { field, value }),
+        Some(value) if !value.iter().all(|x| x.is_finite()) => {
+            Err(ConfigError::NonFiniteVector { field, value })
+        }
+        Some(a) => match a.iter().find(|x| x.abs() > max) {
+            Some(&value) => Err(ConfigError::OutOfRange {
+                field,
+                value,
+                allowed,
+            }),
+            None => Ok(Some(Vec3::from(a))),
+        },
     }
 }
 

@@ -170,13 +170,14 @@ impl Engine {
                 max: self.config.max_streams,
             });
         }
-        let key = {
-            let keys = self.by_key.read();
-            (0u64..)
-                .map(|salt| shm_key_for(id.as_str(), salt))
-                .find(|k| !keys.contains_key(k))
-                .unwrap_or_default()
-        };
+        let key = shm_key_for(id.as_str(), 0);
+        let taken = self.by_key.read().get(&key).cloned();
+        if let Some(other) = taken {
+            return Err(CreateError::KeyTaken {
+                key,
+                other: other.stream.lock().id.to_string(),
+            });
+        }
         let stream = Stream::new(id.arc().clone(), key, self.new_epoch(), config);
         let view = stream.view();
         self.insert(stream, &mut count);

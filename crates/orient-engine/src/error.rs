@@ -54,6 +54,19 @@ pub enum CreateError {
         /// The configured limit.
         max: usize,
     },
+    /// Another live stream has the shared-memory key this id hashes to
+    /// (FNV-1a 64 of the id: collisions can be made on purpose). Keys are
+    /// never reassigned, so the new id is refused while the other lives.
+    #[error(
+        "shm_key {key} of this id is the key of the live stream {other:?} \
+         (FNV-1a 64 collision): delete it or choose another id"
+    )]
+    KeyTaken {
+        /// The key both ids hash to.
+        key: u64,
+        /// The stream that has it.
+        other: String,
+    },
 }
 
 /// No stream has that id (or shared-memory key).

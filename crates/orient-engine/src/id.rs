@@ -48,10 +48,12 @@ impl fmt::Display for StreamId {
 }
 
 /// The shared-memory key of a stream id: FNV-1a (64 bit) of the id's bytes,
-/// followed by `salt` as 8 little-endian bytes when `salt > 0` (the engine
-/// salts only on the — astronomically rare — collision with another live id).
-/// Deterministic, so an id keeps its key across restarts; the engine persists
-/// the key with the stream anyway, so a salted key survives too.
+/// followed by `salt` as 8 little-endian bytes when `salt > 0`.
+/// Deterministic: an id has the same key across restarts and after a delete
+/// and re-create. The engine uses `salt = 0` only and refuses to create an id
+/// whose key another live stream has ([`crate::CreateError::KeyTaken`]);
+/// salted keys exist only in state persisted by older versions (the key is
+/// persisted with the stream and kept).
 #[must_use]
 pub fn shm_key_for(id: &str, salt: u64) -> u64 {
     const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;

@@ -35,6 +35,10 @@ pub enum ApiError {
     /// 405.
     #[error("method not allowed")]
     MethodNotAllowed,
+    /// 409: the request conflicts with the state (a create whose shm_key
+    /// another live stream has).
+    #[error("{0}")]
+    Conflict(String),
     /// 413: body or batch too large.
     #[error("{0}")]
     TooLarge(String),
@@ -59,6 +63,9 @@ pub enum ApiError {
     /// 503: shutting down, or persistence failed.
     #[error("{0}")]
     Unavailable(String),
+    /// 500: a bug (a handler panicked); logged, the daemon serves on.
+    #[error("the request could not be completed: an internal error (it is logged)")]
+    Internal,
     /// 408: the request took longer than the configured limit.
     #[error("request timed out")]
     Timeout,
@@ -68,6 +75,7 @@ impl From<CreateError> for ApiError {
     fn from(e: CreateError) -> Self {
         match e {
             CreateError::Config(c) => ApiError::Config(c),
+            e @ CreateError::KeyTaken { .. } => ApiError::Conflict(e.to_string()),
             other => ApiError::Full(other.to_string()),
         }
     }
@@ -93,6 +101,7 @@ impl ApiError {
             ApiError::Forbidden { .. } => StatusCode::FORBIDDEN,
             ApiError::NotFound(_) | ApiError::NoRoute(_) => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
+            ApiError::Conflict(_) => StatusCode::CONFLICT,
             ApiError::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::Unprocessable(_) | ApiError::Config(_) => StatusCode::UNPROCESSABLE_ENTITY,
@@ -109,6 +118,7 @@ impl ApiError {
             ApiError::Full(_) => StatusCode::INSUFFICIENT_STORAGE,
             ApiError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Timeout => StatusCode::REQUEST_TIMEOUT,
+            ApiError::Internal => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
 

@@ -27,7 +27,7 @@ use orient_wire::json::{
 use orient_wire::pb;
 use prost::Message;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 mod body;
 
@@ -56,6 +56,8 @@ pub fn router(state: Arc<AppState>) -> Router {
         .merge(api)
         .fallback(no_route)
         .method_not_allowed_fallback(method_not_allowed)
+        // Inside the counting layer, so a panic's 500 is counted too.
+        .layer(crate::panic::layer())
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),
             count_and_time_out,
@@ -404,6 +406,37 @@ async fn post_samples(
     }
 }
 
+/// The most batches one `POST /v1/samples` may carry. Each gets an outcome
+/// in the answer (about 200 bytes for a rejected one), so this bounds the
+/// answer and the work per request whatever the body: a 1 MB protobuf body
+/// of 500,000 empty batches would otherwise answer 64 MB.
+pub const MAX_BATCHES_PER_REQUEST: usize = 10_000;
+
+fn check_batch_count(n: usize) -> Result<(), ApiError> {
+    if n > MAX_BATCHES_PER_REQUEST {
+        return Err(ApiError::TooLarge(format!(
+            "more than {MAX_BATCHES_PER_REQUEST} batches in one request: \
+             the limit is {MAX_BATCHES_PER_REQUEST} batches a request"
+        )));
+    }
+    Ok(())
+}
+
+/// The number of `batches` (field 1) in a protobuf `MultiBatch`, read from
+/// the wire without decoding them; stops counting past the limit.
+fn pb_batch_count(mut buf: &[u8]) -> Result<usize, prost::DecodeError> {
+    use prost::encoding::{DecodeContext, decode_key, skip_field};
+    let mut n = 0usize;
+    while !buf.is_empty() && n <= MAX_BATCHES_PER_REQUEST {
+        let (tag, wire_type) = decode_key(&mut buf)?;
+        if tag == 1 {
+            n += 1;
+        }
+        skip_field(wire_type, tag, &mut buf, DecodeContext::default())?;
+    }
+    Ok(n)
+}
+
 async fn post_multi(
     State(st): State<Arc<AppState>>,
     headers: HeaderMap,
@@ -416,6 +449,7 @@ async fn post_multi(
     let batches: Vec<(String, Result<Vec<Sample>, ApiError>)> = match m {
         Media::Json => {
             let body::MultiBody(batches) = parse_json(&bytes)?;
+            check_batch_count(batches.len())?;
             batches
                 .into_iter()
                 .map(|(stream, samples)| {
@@ -425,6 +459,11 @@ async fn post_multi(
                 .collect()
         }
         Media::Protobuf => {
+            // Counted on the wire before decoding: an empty batch is 2 bytes
+            // there and ~70 decoded, and each gets an outcome in the answer.
+            let n = pb_batch_count(&bytes)
+                .map_err(|e| ApiError::BadRequest(format!("malformed protobuf body: {e}")))?;
+            check_batch_count(n)?;
             let req = pb::MultiBatch::decode(bytes)
                 .map_err(|e| ApiError::BadRequest(format!("malformed protobuf body: {e}")))?;
             req.batches
@@ -524,7 +563,7 @@ async fn ws_attitude(
     let rx = st
         .hub
         .subscribe(id.as_str(), || st.engine.attitude(id.as_str()))?;
-    let period = Duration::from_secs_f64(1.0 / hz);
+    let period = crate::ws::push_period(hz);
     let shutdown = st.shutdown_signal();
     let clients = st.metrics.ws_clients.clone();
     Ok(upgrade

@@ -14,6 +14,7 @@ pub mod convert;
 pub mod error;
 pub mod http;
 pub mod metrics;
+pub mod panic;
 pub mod persist;
 pub mod ws;
 

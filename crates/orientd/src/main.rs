@@ -23,6 +23,7 @@ fn main() -> ExitCode {
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_writer(std::io::stderr)
         .init();
+    orientd::panic::install_hook();
     // Every connection and shared-memory service is a file: take the soft
     // open-file limit up to the hard one (as most servers do), and say so.
     match rlimit::increase_nofile_limit(u64::MAX) {

@@ -80,18 +80,52 @@ impl Sink for Hub {
     }
 }
 
+/// The pause between two pushes to a client that asked for `max_hz`, or
+/// `None` when it is so long (`max_hz` below about 3e-8, one a year) that
+/// the client gets the current document on connect and no later one: a
+/// period that long cannot be added to a clock without overflowing it, and
+/// sending nothing more is within "at most `max_hz` per second".
+#[must_use]
+pub fn push_period(max_hz: f64) -> Option<Duration> {
+    const LONGEST: Duration = Duration::from_secs(365 * 24 * 3600);
+    Duration::try_from_secs_f64(1.0 / max_hz)
+        .ok()
+        .filter(|p| *p <= LONGEST)
+}
+
+/// Counts one connected client on the `orientd_ws_clients` gauge for as long
+/// as it lives: the decrement is in `Drop`, so no early return, error or
+/// panic in the client's task can skip it.
+pub struct ClientCount(prometheus_client::metrics::gauge::Gauge);
+
+impl ClientCount {
+    /// Counts a client in.
+    #[must_use]
+    pub fn enter(gauge: prometheus_client::metrics::gauge::Gauge) -> Self {
+        gauge.inc();
+        Self(gauge)
+    }
+}
+
+impl Drop for ClientCount {
+    fn drop(&mut self) {
+        self.0.dec();
+    }
+}
+
 /// Serves one client: the current document at once, then every change, at
-/// most once per `period`, until the client leaves, the stream is deleted, or
-/// the daemon shuts down.
+/// most once per `period` (`None`: none after the first), until the client
+/// leaves, the stream is deleted, or the daemon shuts down. A deletion
+/// closes the socket at once, also while the client is rate-limited.
 pub async fn serve_client(
     mut socket: WebSocket,
     mut rx: watch::Receiver<Event>,
-    period: Duration,
+    period: Option<Duration>,
     mut shutdown: watch::Receiver<bool>,
     clients: prometheus_client::metrics::gauge::Gauge,
 ) {
-    clients.inc();
-    let mut next = tokio::time::Instant::now();
+    let _counted = ClientCount::enter(clients);
+    let mut next = Some(tokio::time::Instant::now());
     let close = |reason: &'static str| {
         Message::Close(Some(CloseFrame {
             code: 1001,
@@ -112,19 +146,30 @@ pub async fn serve_client(
                 }
             }
         }
-        next += period;
-        // Rate limit, then wait for a change; keep reading so pings and
-        // closes are handled.
+        // `None`: no push ever again (the period is beyond any clock).
+        next = next.zip(period).and_then(|(n, p)| n.checked_add(p));
+        // Rate limit, then wait for a change (one that came while limited
+        // is sent when the limit ends); keep reading so pings and closes are
+        // handled, and close at once on a deletion.
         let mut rate_limited = true;
+        let mut pending = false;
         loop {
             tokio::select! {
-                () = tokio::time::sleep_until(next), if rate_limited => rate_limited = false,
-                changed = rx.changed(), if !rate_limited => {
+                () = sleep_until_or_never(next), if rate_limited => {
+                    rate_limited = false;
+                    if pending {
+                        break;
+                    }
+                }
+                changed = rx.changed() => {
                     if changed.is_err() {
                         let _ = socket.send(close("stream deleted")).await;
                         break 'outer;
                     }
-                    break;
+                    if matches!(*rx.borrow(), Event::Removed) || !rate_limited {
+                        break;
+                    }
+                    pending = true;
                 }
                 msg = socket.recv() => match msg {
                     None | Some(Err(_)) | Some(Ok(Message::Close(_))) => break 'outer,
@@ -137,9 +182,55 @@ pub async fn serve_client(
             }
         }
         let now = tokio::time::Instant::now();
-        if next < now {
-            next = now;
+        if let Some(n) = next
+            && n < now
+        {
+            next = Some(now);
         }
     }
-    clients.dec();
+}
+
+/// Sleeps until `at`, or forever for `None`.
+async fn sleep_until_or_never(at: Option<tokio::time::Instant>) {
+    match at {
+        Some(at) => tokio::time::sleep_until(at).await,
+        None => std::future::pending().await,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use prometheus_client::metrics::gauge::Gauge;
+
+    /// Issue #14 item 2: a client task that panics still leaves the gauge.
+    #[tokio::test]
+    async fn ws_clients_gauge_survives_a_panicking_client_task() {
+        let gauge = Gauge::default();
+        let g = gauge.clone();
+        let task = tokio::spawn(async move {
+            let _counted = ClientCount::enter(g);
+            tokio::task::yield_now().await;
+            panic!("a bug in a client task");
+        });
+        assert!(task.await.unwrap_err().is_panic());
+        assert_eq!(gauge.get(), 0);
+        let counted = ClientCount::enter(gauge.clone());
+        assert_eq!(gauge.get(), 1);
+        drop(counted);
+        assert_eq!(gauge.get(), 0);
+    }
+
+    /// Issue #14 item 1: periods for every `max_hz` in (0, 1000], none of
+    /// which overflows a clock.
+    #[test]
+    fn push_period_for_tiny_and_huge_rates() {
+        assert_eq!(push_period(1000.0), Some(Duration::from_millis(1)));
+        assert_eq!(push_period(0.5), Some(Duration::from_secs(2)));
+        for hz in [1e-300, 1e-19, 5e-324, 1e-9] {
+            assert_eq!(push_period(hz), None, "{hz}");
+        }
+        let p = push_period(1e-7).unwrap();
+        assert!(tokio::time::Instant::now().checked_add(p).is_some());
+    }
 }

@@ -8,6 +8,8 @@
 //! (tests/common), never with orient-core.
 
 mod common;
+#[path = "http_contract/hardening.rs"]
+mod hardening;
 
 use axum::body::Body;
 use common::*;

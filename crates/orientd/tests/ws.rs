@@ -287,6 +287,97 @@ async fn handshake_errors_are_problems() {
     s.shutdown().await.unwrap();
 }
 
+/// The value of `orientd_ws_clients` on `/metrics`.
+async fn ws_clients(d: &Daemon) -> i64 {
+    let text = d.get("/metrics").await.text();
+    text.lines()
+        .find_map(|l| l.strip_prefix("orientd_ws_clients "))
+        .unwrap_or_else(|| panic!("no orientd_ws_clients in {text}"))
+        .trim()
+        .parse()
+        .unwrap()
+}
+
+/// Waits (with patience) until `orientd_ws_clients` is `want`.
+async fn ws_clients_become(d: &Daemon, want: i64) {
+    let start = Instant::now();
+    loop {
+        let n = ws_clients(d).await;
+        if n == want {
+            return;
+        }
+        assert!(
+            start.elapsed() < PATIENCE,
+            "orientd_ws_clients stays {n}, not {want}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+/// Issue #14 items 1 and 2: `max_hz=1e-300` panicked before the upgrade
+/// (empty reply) and `1e-19` in the pacing loop, which also left
+/// `orientd_ws_clients` up for good. Every rate in (0, 1000] is served: the
+/// current document on connect, then (for a period beyond any clock) nothing
+/// more, a close at once on delete, and the gauge back at zero.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tiny_max_hz_neither_panics_nor_leaks_the_client_gauge() {
+    let s = start(orientd::Config::for_tests()).await;
+    s.d.put("s", &json!({})).await;
+    let mut clients = Vec::new();
+    for q in [
+        "1e-300",
+        "1e-19",
+        "4.9e-324",
+        "2.2250738585072014e-308",
+        "1000",
+    ] {
+        let mut ws = s
+            .connect(&format!("/v1/streams/s/ws?max_hz={q}"))
+            .await
+            .unwrap_or_else(|e| panic!("max_hz={q}: {e}"));
+        assert_eq!(next_doc(&mut ws).await.unwrap()["samples"], 0, "{q}");
+        clients.push((q, ws));
+    }
+    ws_clients_become(&s.d, 5).await;
+    s.d.post_ok("s", &[(5, [0.0; 3]), (6, [0.0; 3])]).await;
+    // The 1000 Hz client gets the update; the others are done after one.
+    let (_, fast) = clients.last_mut().unwrap();
+    assert_eq!(next_doc(fast).await.unwrap()["samples"], 2);
+    for (q, ws) in &mut clients[..4] {
+        let m = tokio::time::timeout(Duration::from_millis(300), next_doc(ws)).await;
+        assert!(m.is_err(), "max_hz={q}: a second document {m:?}");
+    }
+    let r = s.d.call("DELETE", "/v1/streams/s", None, "").await;
+    assert_eq!(r.status, 204);
+    for (q, ws) in &mut clients {
+        assert_eq!(
+            next_doc(ws).await,
+            Err(Some(1001)),
+            "max_hz={q}: closed on delete"
+        );
+    }
+    ws_clients_become(&s.d, 0).await;
+    s.shutdown().await.unwrap();
+}
+
+/// A client leaving (without a close frame) or the daemon shutting down
+/// takes it off `orientd_ws_clients` too.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ws_clients_gauge_counts_connected_clients_only() {
+    let s = start(orientd::Config::for_tests()).await;
+    s.d.put("s", &json!({})).await;
+    let mut a = s.connect("/v1/streams/s/ws").await.unwrap();
+    let mut b = s.connect("/v1/streams/s/ws?max_hz=0.001").await.unwrap();
+    next_doc(&mut a).await.unwrap();
+    next_doc(&mut b).await.unwrap();
+    ws_clients_become(&s.d, 2).await;
+    drop(a);
+    ws_clients_become(&s.d, 1).await;
+    let d = s.d.as_token(None);
+    s.shutdown().await.unwrap();
+    ws_clients_become(&d, 0).await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_ws_needs_the_read_scope_when_auth_is_on() {
     let mut config = orientd::Config::for_tests();
