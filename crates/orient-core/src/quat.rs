@@ -164,7 +164,7 @@ pub fn normalize(q: &Quat) -> Option<Quat> {
         return Some(scale(1.0 / n2.sqrt(), q));
     }
     let m = q.coords.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
-    if !(m > 0.0 && m.is_finite()) || !q.coords.iter().all(|x| x.is_finite()) {
+    if !(m > 0.0 && q.coords.iter().all(|x| x.is_finite())) {
         return None;
     }
     // Each component of `s` is in [-1, 1] and the largest is ±1: ‖s‖ ∈ [1, 2].
