@@ -49,7 +49,13 @@ pub(crate) enum HeadingUpdate {
 }
 
 fn wrap(a: f64) -> f64 {
-    let mut a = a % (2.0 * PI);
+    // Inputs are differences of angles in [−π, π] (so within ±2π) or sums of
+    // one such angle and a fraction of another; `%` only for anything else.
+    let mut a = if a.abs() <= 3.0 * PI {
+        a
+    } else {
+        a % (2.0 * PI)
+    };
     if a > PI {
         a -= 2.0 * PI;
     } else if a < -PI {

@@ -78,14 +78,21 @@ impl Inclination {
         }
         let inv = 1.0 / (2.0 * w).sqrt();
         let dq = crate::quat::quat(n.y * inv, -n.x * inv, 0.0, w * inv);
-        if let Some(q) = normalize(&mul(&dq, &self.q_a)) {
+        // Both factors are unit, so the product is unit to rounding: one
+        // Newton step for 1/√ keeps it so without a square root.
+        let q = mul(&dq, &self.q_a);
+        let n2 = q.coords.norm_squared();
+        if (n2 - 1.0).abs() < 1e-6 {
+            self.q_a = crate::quat::scale(1.5 - 0.5 * n2, &q);
+        } else if let Some(q) = normalize(&q) {
             self.q_a = q;
         }
         let v = Vec3::new(n.y, -n.x, 0.0);
-        let s = v.norm();
-        if s < 0.1 {
+        let s2 = v.norm_squared();
+        if s2 < 0.01 {
             v * (2.0 / w)
         } else {
+            let s = s2.sqrt();
             v * (2.0 * s.atan2(w) / s)
         }
     }

@@ -354,3 +354,11 @@ fn marg_rejects_a_magnetic_disturbance_and_recovers_from_a_wrong_heading() {
         err.to_degrees()
     );
 }
+
+#[test]
+fn an_estimator_is_a_fixed_size_value() {
+    // No heap: its whole state is inline (ARCHITECTURE.md states the size).
+    let size = std::mem::size_of::<Estimator>();
+    eprintln!("size_of::<Estimator>() = {size} bytes");
+    assert!(size <= 1024, "{size} bytes");
+}
