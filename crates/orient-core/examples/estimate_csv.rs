@@ -2,8 +2,9 @@
 //!
 //! `cargo run --release -p orient-core --example estimate_csv -- KIND FILE [--out]`
 //! with KIND `gyro` | `gyro-bias` | `imu` | `marg` (default parameters,
-//! `rate_sample: mean`, `coning`): prints BROAD's figures and the NEES, or with
-//! `--out` one line per sample `qx,qy,qz,qw` (for `bench/estimation/`).
+//! `rate_sample: mean`, `coning`; `--instant` for `rate_sample: instant`,
+//! `--exp` for the `exp` integrator): prints BROAD's figures and the NEES, or
+//! with `--out` one line per sample `qx,qy,qz,qw` (for `bench/estimation/`).
 
 #[path = "../tests/common/broad.rs"]
 mod broad;
@@ -28,8 +29,15 @@ fn main() -> Result<(), String> {
         return Err("usage: estimate_csv KIND FILE [--out]".into());
     };
     let trial = broad::load(std::path::Path::new(path))?;
+    let mut cfg = config(kind)?;
+    if args.iter().any(|a| a == "--instant") {
+        cfg.rate_sample = orient_core::RateSample::Instant;
+    }
+    if args.iter().any(|a| a == "--exp") {
+        cfg.propagator.integrator = orient_core::Integrator::Exp;
+    }
     if args.iter().any(|a| a == "--stats") {
-        let mut e = orient_core::Estimator::new(config(kind)?);
+        let mut e = orient_core::Estimator::new(cfg);
         let (mut rest, mut dist, mut n) = (0, 0, 0);
         for s in &trial.samples {
             let _ = e.step(s);
@@ -49,7 +57,7 @@ fn main() -> Result<(), String> {
         );
         return Ok(());
     }
-    let (qs, covs) = broad::run(&trial, config(kind)?);
+    let (qs, covs) = broad::run(&trial, cfg);
     if args.iter().any(|a| a == "--out") {
         let mut out = std::io::BufWriter::new(std::io::stdout().lock());
         for q in &qs {

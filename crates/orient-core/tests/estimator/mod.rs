@@ -362,3 +362,32 @@ fn an_estimator_is_a_fixed_size_value() {
     eprintln!("size_of::<Estimator>() = {size} bytes");
     assert!(size <= 1024, "{size} bytes");
 }
+
+#[test]
+fn world_frame_rates_give_the_same_estimate() {
+    // The same motion with the gyro rates in world coordinates (ω_w = R ω_b).
+    let data = synthetic(60.0, Vec3::zeros(), |t| t < 2.0);
+    for kind in [EstimatorKind::Imu, EstimatorKind::Marg] {
+        let mut body = Estimator::new(config(kind, true));
+        let mut c = config(kind, true);
+        c.propagator.frame = GyroFrame::World;
+        let mut world = Estimator::new(c);
+        for (s, q) in &data {
+            body.step(s).unwrap();
+            let mut w = *s;
+            w.gyro = rotate(q, &s.gyro);
+            world.step(&w).unwrap();
+        }
+        let truth = data.last().unwrap().1;
+        let (eb, ew) = (
+            angle_between(&body.attitude(), &truth),
+            angle_between(&world.attitude(), &truth),
+        );
+        assert!(
+            ew < 0.3f64.to_radians(),
+            "{kind:?}: world-frame error {} deg (body {})",
+            ew.to_degrees(),
+            eb.to_degrees()
+        );
+    }
+}
