@@ -5,7 +5,7 @@
 
 use super::config;
 use orient_core::quat::{Vec3, norm};
-use orient_core::{Estimator, EstimatorKind, ImuSample};
+use orient_core::{Estimator, EstimatorKind, GyroFrame, ImuSample, Integrator, RateSample};
 use proptest::prelude::*;
 
 /// One sensor behaviour for a stretch of samples.
@@ -65,10 +65,25 @@ proptest! {
     fn estimate_stays_finite_unit_and_psd(
         kind in prop_oneof![Just(EstimatorKind::Gyro), Just(EstimatorKind::Imu), Just(EstimatorKind::Marg)],
         estimate_bias in any::<bool>(),
+        world in any::<bool>(),
+        instant in any::<bool>(),
+        integrator in prop_oneof![Just(Integrator::Euler), Just(Integrator::Exp), Just(Integrator::Coning)],
+        initial in any::<bool>(),
         stretches in proptest::collection::vec((behaviour(), 1usize..400, 1u64..3_000_000_000u64), 1..8),
         noise in proptest::collection::vec(-1.0..1.0f64, 64),
     ) {
-        let mut e = Estimator::new(config(kind, estimate_bias));
+        let mut c = config(kind, estimate_bias);
+        c.propagator.integrator = integrator;
+        if world {
+            c.propagator.frame = GyroFrame::World;
+        }
+        if instant {
+            c.rate_sample = RateSample::Instant;
+        }
+        if initial {
+            c.initial_attitude = Some(orient_core::quat::quat(0.3, -0.1, 0.7, 0.64));
+        }
+        let mut e = Estimator::new(c);
         let mut t = 0u64;
         let mut k = 0usize;
         for (b, n, max_dt) in &stretches {
