@@ -342,6 +342,44 @@ paths:
         "403": { $ref: "#/components/responses/Forbidden" }
         "404": { $ref: "#/components/responses/NotFound" }
         "422": { $ref: "#/components/responses/OutsideHistory" }
+  /v1/streams/{id}/history:
+    parameters:
+      - $ref: "#/components/parameters/StreamId"
+    get:
+      tags: [reading]
+      operationId: getHistory
+      summary: The kept history between two times, oldest first (v1.1).
+      description: |
+        Each entry is exactly what `?t_ns=T` of the attitude route answers at
+        that sample time (attitude and bias-corrected rate). History is what
+        the stream reported live, sample by sample; it is never revised. At
+        most 100,000 entries per answer: when more remain, `next_t_ns` is the
+        `from_t_ns` that continues the listing, with no entry repeated or
+        skipped. A range with no kept entry gives an empty list.
+      security:
+        - bearer: [read]
+      parameters:
+        - name: from_t_ns
+          in: query
+          required: false
+          description: Inclusive lower bound (absent - the oldest kept entry).
+          schema: { $ref: "#/components/schemas/TimeNs" }
+        - name: to_t_ns
+          in: query
+          required: false
+          description: Inclusive upper bound (absent - the newest entry).
+          schema: { $ref: "#/components/schemas/TimeNs" }
+      responses:
+        "200":
+          description: The entries and the continuation.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/HistoryDoc" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
   /v1/streams/{id}/forces:
     parameters:
       - $ref: "#/components/parameters/StreamId"
@@ -526,6 +564,14 @@ components:
       description: "`euler` (eq. 5.15), `exp` (eq. 5.16), `coning` (default, higher order)."
       type: string
       enum: [euler, exp, coning]
+    Estimator:
+      description: "Which sensors are fused (v1.1): `gyro` (default, the v1 propagation), `imu` (gyro + accelerometer; world ENU, heading integrated), `marg` (gyro + accelerometer + magnetometer; ENU with y toward magnetic north)."
+      type: string
+      enum: [gyro, imu, marg]
+    RateSample:
+      description: "What a gyro sample is (v1.1): `instant` (the rate at `t_k`, default for `gyro`) or `mean` (the mean rate over `(t_{k-1}, t_k]`, default for `imu` and `marg`)."
+      type: string
+      enum: [instant, mean]
     BodyPatch:
       description: Body parameters, any subset (`null` is absent).
       type: object
@@ -576,6 +622,16 @@ components:
           minimum: 0
         body:
           oneOf: [{ $ref: "#/components/schemas/BodyPatch" }, { type: "null" }]
+        estimator:
+          oneOf: [{ $ref: "#/components/schemas/Estimator" }, { type: "null" }]
+        gyro_bias:
+          description: rad/s, subtracted from every rate; the start value when estimated (default zero; each component within ±10 rad/s, else 422).
+          oneOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
+        estimate_bias:
+          description: Whether the bias is estimated (default false for `gyro`, true for `imu` and `marg`).
+          type: [boolean, "null"]
+        rate_sample:
+          oneOf: [{ $ref: "#/components/schemas/RateSample" }, { type: "null" }]
     Body:
       type: object
       required: [mass, point, point_velocity]
@@ -586,15 +642,21 @@ components:
     StreamConfig:
       description: The configuration in force, every default filled in.
       type: object
-      required: [initial_attitude, gyro_frame, integrator, max_rate, max_gap_s, history_s, body]
+      required: [initial_attitude, gyro_frame, integrator, max_rate, max_gap_s, history_s, body, estimator, gyro_bias, estimate_bias, rate_sample]
       properties:
-        initial_attitude: { $ref: "#/components/schemas/Quaternion" }
+        initial_attitude:
+          description: "`null` for an `imu` or `marg` stream given none: it takes its first attitude from its first accelerometer (and magnetometer) sample."
+          oneOf: [{ $ref: "#/components/schemas/Quaternion" }, { type: "null" }]
         gyro_frame: { $ref: "#/components/schemas/GyroFrame" }
         integrator: { $ref: "#/components/schemas/Integrator" }
         max_rate: { type: number }
         max_gap_s: { type: number }
         history_s: { type: number }
         body: { $ref: "#/components/schemas/Body" }
+        estimator: { $ref: "#/components/schemas/Estimator" }
+        gyro_bias: { $ref: "#/components/schemas/Vec3" }
+        estimate_bias: { type: boolean }
+        rate_sample: { $ref: "#/components/schemas/RateSample" }
     Counters:
       type: object
       required: [accepted, rejected, gaps, samples]
@@ -645,6 +707,12 @@ components:
         gyro:
           description: rad/s `[wx, wy, wz]` in the stream's gyro frame.
           allOf: [{ $ref: "#/components/schemas/Vec3" }]
+        acc:
+          description: "(v1.1) m/s², body coordinates: the specific force an accelerometer reads (about `[0, 0, 9.81]` level and still). Optional; `null` is absent; other than 3 numbers is 400, a non-finite one 422. A `gyro` stream validates it and ignores it."
+          oneOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
+        mag:
+          description: "(v1.1) Magnetic field, body coordinates, any unit (the same for the whole stream). Optional, as `acc`."
+          oneOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
     SamplesRequest:
       type: object
       additionalProperties: false
@@ -676,7 +744,9 @@ components:
     ProtobufSampleBatch:
       description: |
         The protobuf message `orientd.v1.SampleBatch` of proto/orient.proto:
-        packed columns `t_ns` and `gyro` (3 values per sample, else 400).
+        packed columns `t_ns` and `gyro` (3 values per sample, else 400), and
+        (v1.1) optional `acc`/`mag` columns with their `acc_index`/`mag_index`
+        (see the .proto file; a column that does not match is 400).
       type: string
       contentMediaType: application/x-protobuf
       x-protobuf-message: orientd.v1.SampleBatch
@@ -730,7 +800,7 @@ components:
         yaw: { type: number }
     AttitudeDoc:
       type: object
-      required: [t_ns, quaternion, matrix, euler, angular_velocity, samples]
+      required: [t_ns, quaternion, matrix, euler, angular_velocity, samples, gyro_bias, gyro_bias_sigma, rest, mag_disturbed, orientation_covariance]
       properties:
         t_ns:
           description: The newest accepted sample's time (or the queried time); `null` before the first sample.
@@ -739,9 +809,49 @@ components:
         matrix: { $ref: "#/components/schemas/Matrix3" }
         euler: { $ref: "#/components/schemas/Euler" }
         angular_velocity:
-          description: rad/s, body coordinates.
+          description: rad/s, body coordinates, bias-corrected.
           allOf: [{ $ref: "#/components/schemas/Vec3" }]
         samples: { type: integer, minimum: 0, description: Samples accepted since create/replace. }
+        gyro_bias:
+          description: (v1.1) rad/s, the current bias estimate or the configured value; `null` at a past time (`?t_ns=`).
+          oneOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
+        gyro_bias_sigma:
+          description: (v1.1) rad/s, the largest standard deviation of the bias estimate over the three axes; `null` when the bias is not estimated, and at a past time.
+          type: [number, "null"]
+        rest:
+          description: (v1.1) Rest detected at the newest sample; `null` at a past time.
+          type: [boolean, "null"]
+        mag_disturbed:
+          description: (v1.1) `marg` - a magnetic disturbance detected now (otherwise false); `null` at a past time.
+          type: [boolean, "null"]
+        orientation_covariance:
+          description: (v1.1) rad², 9 numbers row-major - the covariance of the attitude error as a rotation vector about the world x, y, z axes (ROS `sensor_msgs/Imu` layout); `null` where the estimator keeps no uncertainty, and at a past time.
+          oneOf:
+            - type: array
+              items: { type: number }
+              minItems: 9
+              maxItems: 9
+            - type: "null"
+    HistorySample:
+      type: object
+      required: [t_ns, quaternion, angular_velocity]
+      properties:
+        t_ns: { $ref: "#/components/schemas/TimeNs" }
+        quaternion: { $ref: "#/components/schemas/Quaternion" }
+        angular_velocity:
+          description: rad/s, body coordinates, bias-corrected.
+          allOf: [{ $ref: "#/components/schemas/Vec3" }]
+    HistoryDoc:
+      type: object
+      required: [samples, next_t_ns]
+      properties:
+        samples:
+          type: array
+          maxItems: 100000
+          items: { $ref: "#/components/schemas/HistorySample" }
+        next_t_ns:
+          description: When more entries remain, the `from_t_ns` (inclusive) that continues the listing; `null` when this answer ends it.
+          oneOf: [{ $ref: "#/components/schemas/TimeNs" }, { type: "null" }]
     ForceSet:
       description: "N. In body coordinates: centrifugal `−m ω×(ω×r)`, Coriolis `−2m ω×v`, Euler `−m α×r`; total is their sum. In world coordinates: `R ·` each."
       type: object

@@ -81,10 +81,7 @@ fn template() -> Vec<Sample> {
     (0..BATCH)
         .map(|k| {
             let s = k as f64 * 1e-3;
-            Sample {
-                t_ns: 0,
-                gyro: [0.3 * (2.0 * s).sin(), 0.2 * (3.0 * s).cos(), 0.5],
-            }
+            Sample::gyro(0, [0.3 * (2.0 * s).sin(), 0.2 * (3.0 * s).cos(), 0.5])
         })
         .collect()
 }

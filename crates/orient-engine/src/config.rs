@@ -4,7 +4,7 @@
 
 use crate::error::ConfigError;
 use orient_core::quat::{Quat, Vec3, from_xyzw, normalize, to_xyzw};
-use orient_core::{GyroFrame, Integrator};
+use orient_core::{EstimatorKind, GyroFrame, Integrator, RateSample};
 
 /// The largest `max_rate` accepted, rad/s (≈ 1,600 turns per second: beyond
 /// any MEMS gyro's range, and small enough that `max_rate · max_gap_s` stays
@@ -15,6 +15,9 @@ pub const MAX_RATE_LIMIT: f64 = 1.0e4;
 pub const MAX_HISTORY_S: f64 = 3600.0;
 /// The longest `max_gap_s` accepted, s (one day).
 pub const MAX_GAP_LIMIT_S: f64 = 86_400.0;
+/// The largest `gyro_bias` component accepted, rad/s (≈ 570 °/s: far beyond
+/// any gyro's bias; a larger value is a unit mistake, not a bias).
+pub const MAX_GYRO_BIAS: f64 = 10.0;
 
 /// The largest body mass accepted, kg (a large ship is 1e8 kg). With the
 /// bounds below and `max_rate` ≤ 1e4 rad/s, every fictitious force stays
@@ -56,6 +59,14 @@ pub struct RawStreamConfig {
     pub history_s: Option<f64>,
     /// Body parameters (defaults: 1 kg at the origin, at rest).
     pub body: Option<RawBody>,
+    /// Which sensors are fused (default gyro).
+    pub estimator: Option<EstimatorKind>,
+    /// rad/s, subtracted from every rate (default zero).
+    pub gyro_bias: Option<[f64; 3]>,
+    /// Whether the bias is estimated (default: false for gyro, true for imu/marg).
+    pub estimate_bias: Option<bool>,
+    /// What a gyro sample is (default: instant for gyro, mean for imu/marg).
+    pub rate_sample: Option<RateSample>,
 }
 
 /// Validated body parameters: finite, mass ≥ 0.
@@ -139,8 +150,11 @@ fn bounded_vec(
 /// A validated stream configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StreamConfig {
-    /// Unit quaternion the stream starts (and restarts on replace) at.
-    pub initial_attitude: Quat,
+    /// Unit quaternion the stream starts (and restarts on replace) at. Always
+    /// set for a `gyro` stream (identity by default); `None` for an `imu` or
+    /// `marg` stream given none: it takes its first attitude from its first
+    /// accelerometer (and magnetometer) sample.
+    pub initial_attitude: Option<Quat>,
     /// Frame of the gyro rate.
     pub gyro_frame: GyroFrame,
     /// Integrator.
@@ -153,19 +167,56 @@ pub struct StreamConfig {
     pub history_s: f64,
     /// Body parameters for the fictitious forces.
     pub body: Body,
+    /// Which sensors are fused.
+    pub estimator: EstimatorKind,
+    /// rad/s, each component finite and within ±[`MAX_GYRO_BIAS`]; subtracted
+    /// from every rate (the start value when estimated).
+    pub gyro_bias: Vec3,
+    /// Whether the bias is estimated.
+    pub estimate_bias: bool,
+    /// What a gyro sample is.
+    pub rate_sample: RateSample,
 }
 
 impl Default for StreamConfig {
     fn default() -> Self {
         Self {
-            initial_attitude: orient_core::quat::identity(),
+            initial_attitude: Some(orient_core::quat::identity()),
             gyro_frame: GyroFrame::Body,
             integrator: Integrator::Coning,
             max_rate: 100.0,
             max_gap_s: 1.0,
             history_s: 10.0,
             body: Body::default(),
+            estimator: EstimatorKind::Gyro,
+            gyro_bias: Vec3::zeros(),
+            estimate_bias: false,
+            rate_sample: RateSample::Instant,
         }
+    }
+}
+
+/// The defaults that depend on the estimator (contract v1.1): `gyro` streams
+/// keep the v1 semantics; `imu` and `marg` estimate the bias and read rates as
+/// interval means.
+fn estimator_defaults(kind: EstimatorKind) -> (bool, RateSample) {
+    match kind {
+        EstimatorKind::Gyro => (false, RateSample::Instant),
+        EstimatorKind::Imu | EstimatorKind::Marg => (true, RateSample::Mean),
+    }
+}
+
+fn gyro_bias(v: Option<[f64; 3]>) -> Result<Vec3, ConfigError> {
+    let Some(b) = finite_vec("gyro_bias", v)? else {
+        return Ok(Vec3::zeros());
+    };
+    match b.iter().find(|x| x.abs() > MAX_GYRO_BIAS) {
+        None => Ok(b),
+        Some(&value) => Err(ConfigError::OutOfRange {
+            field: "gyro_bias",
+            value,
+            allowed: "each component within +-10 rad/s",
+        }),
     }
 }
 
@@ -191,18 +242,23 @@ impl StreamConfig {
     /// Validates a raw configuration, filling in defaults.
     pub fn validate(raw: &RawStreamConfig) -> Result<Self, ConfigError> {
         let d = Self::default();
+        let estimator = raw.estimator.unwrap_or(d.estimator);
+        let (estimate_bias, rate_sample) = estimator_defaults(estimator);
         let initial_attitude = match raw.initial_attitude {
-            None => d.initial_attitude,
+            None if estimator == EstimatorKind::Gyro => d.initial_attitude,
+            None => None,
             Some(a) if !a.iter().all(|x| x.is_finite()) => {
                 return Err(ConfigError::InvalidAttitude {
                     value: a,
                     reason: "is not finite",
                 });
             }
-            Some(a) => normalize(&from_xyzw(a)).ok_or(ConfigError::InvalidAttitude {
-                value: a,
-                reason: "is zero",
-            })?,
+            Some(a) => Some(
+                normalize(&from_xyzw(a)).ok_or(ConfigError::InvalidAttitude {
+                    value: a,
+                    reason: "is zero",
+                })?,
+            ),
         };
         Ok(Self {
             initial_attitude,
@@ -230,6 +286,10 @@ impl StreamConfig {
                 ">= 0 and <= 3600 s",
             )?,
             body: d.body.patched(&raw.body.unwrap_or_default())?,
+            estimator,
+            gyro_bias: gyro_bias(raw.gyro_bias)?,
+            estimate_bias: raw.estimate_bias.unwrap_or(estimate_bias),
+            rate_sample: raw.rate_sample.unwrap_or(rate_sample),
         })
     }
 
@@ -245,10 +305,28 @@ impl StreamConfig {
         (self.history_s * 1e9) as u64
     }
 
-    /// The initial attitude as `[x, y, z, w]`.
+    /// The initial attitude as `[x, y, z, w]` (`None`: from the first
+    /// accelerometer/magnetometer sample).
     #[must_use]
-    pub fn initial_attitude_xyzw(&self) -> [f64; 4] {
-        to_xyzw(&self.initial_attitude)
+    pub fn initial_attitude_xyzw(&self) -> Option<[f64; 4]> {
+        self.initial_attitude.as_ref().map(to_xyzw)
+    }
+
+    /// The estimator's settings for this configuration.
+    #[must_use]
+    pub fn estimator_config(&self) -> orient_core::EstimatorConfig {
+        orient_core::EstimatorConfig {
+            kind: self.estimator,
+            propagator: orient_core::integrate::PropagatorConfig {
+                integrator: self.integrator,
+                frame: self.gyro_frame,
+                max_gap_ns: self.max_gap_ns(),
+            },
+            rate_sample: self.rate_sample,
+            gyro_bias: self.gyro_bias,
+            estimate_bias: self.estimate_bias,
+            initial_attitude: self.initial_attitude,
+        }
     }
 }
 
@@ -265,7 +343,78 @@ mod tests {
             ..Default::default()
         })
         .unwrap();
-        assert_eq!(c.initial_attitude_xyzw(), [0.0, 0.0, 0.0, 1.0]);
+        assert_eq!(c.initial_attitude_xyzw(), Some([0.0, 0.0, 0.0, 1.0]));
+    }
+
+    #[test]
+    fn estimator_defaults_follow_the_kind() {
+        let of = |estimator| {
+            StreamConfig::validate(&RawStreamConfig {
+                estimator: Some(estimator),
+                ..Default::default()
+            })
+            .unwrap()
+        };
+        let g = of(EstimatorKind::Gyro);
+        assert_eq!(
+            (g.estimate_bias, g.rate_sample),
+            (false, RateSample::Instant)
+        );
+        assert_eq!(g.initial_attitude, Some(orient_core::quat::identity()));
+        for kind in [EstimatorKind::Imu, EstimatorKind::Marg] {
+            let c = of(kind);
+            assert_eq!((c.estimate_bias, c.rate_sample), (true, RateSample::Mean));
+            assert_eq!(
+                c.initial_attitude, None,
+                "{kind:?} takes it from the sensors"
+            );
+        }
+        let c = StreamConfig::validate(&RawStreamConfig {
+            estimator: Some(EstimatorKind::Marg),
+            estimate_bias: Some(false),
+            rate_sample: Some(RateSample::Instant),
+            gyro_bias: Some([0.01, -0.02, 0.03]),
+            initial_attitude: Some([0.0, 0.0, 0.0, 3.0]),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(
+            (c.estimate_bias, c.rate_sample),
+            (false, RateSample::Instant)
+        );
+        assert_eq!(c.gyro_bias, Vec3::new(0.01, -0.02, 0.03));
+        assert_eq!(c.initial_attitude_xyzw(), Some([0.0, 0.0, 0.0, 1.0]));
+        let e = c.estimator_config();
+        assert_eq!(
+            (e.kind, e.gyro_bias, e.estimate_bias),
+            (EstimatorKind::Marg, c.gyro_bias, false)
+        );
+    }
+
+    #[test]
+    fn gyro_bias_errors_name_the_field() {
+        let bad = |b: [f64; 3]| {
+            StreamConfig::validate(&RawStreamConfig {
+                gyro_bias: Some(b),
+                ..Default::default()
+            })
+            .unwrap_err()
+        };
+        assert!(matches!(
+            bad([0.0, f64::NAN, 0.0]),
+            ConfigError::NonFiniteVector {
+                field: "gyro_bias",
+                ..
+            }
+        ));
+        assert_eq!(
+            bad([0.0, 0.0, -11.0]),
+            ConfigError::OutOfRange {
+                field: "gyro_bias",
+                value: -11.0,
+                allowed: "each component within +-10 rad/s"
+            }
+        );
     }
 
     #[test]

@@ -5,11 +5,16 @@ use crate::config::{RawBody, RawStreamConfig, StreamConfig};
 use crate::error::{CreateError, HistoryError, IngestError, NotFound};
 use crate::id::{StreamId, shm_key_for};
 use crate::sink::{Sink, Update};
-use crate::stream::{AttitudeView, IngestOk, Sample, Stream, StreamSnapshot, StreamView};
+use crate::stream::{
+    AttitudeView, HistoryPage, IngestOk, Sample, Stream, StreamSnapshot, StreamView,
+};
 use parking_lot::{Mutex, RwLock};
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+/// The most entries one history listing answers (the contract's 100,000).
+pub const HISTORY_PAGE_LIMIT: usize = 100_000;
 
 /// Engine-wide limits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -72,7 +77,7 @@ pub struct Engine {
     next_epoch: AtomicU64,
     /// Numbers every change notified to the sinks (taken under the stream's
     /// lock, so one stream's numbers grow in the order its changes happened).
-    next_version: AtomicU64,
+    next_change: AtomicU64,
 }
 
 impl std::fmt::Debug for Engine {
@@ -103,7 +108,7 @@ impl Engine {
             sinks,
             admin: Mutex::new(0),
             next_epoch: AtomicU64::new(1),
-            next_version: AtomicU64::new(1),
+            next_change: AtomicU64::new(1),
         }
     }
 
@@ -159,10 +164,10 @@ impl Engine {
             cell.dirty.store(true, Ordering::Release);
             let view = s.view();
             let att = s.attitude();
-            let version = self.version();
+            let change = self.change();
             drop(s);
             drop(count);
-            self.notify(id.as_str(), key, version, &att);
+            self.notify(id.as_str(), key, change, att);
             return Ok((view, Persisted::Replaced));
         }
         if *count >= self.config.max_streams {
@@ -256,9 +261,9 @@ impl Engine {
         cell.dirty.store(true, Ordering::Release);
         let view = s.view();
         let att = s.attitude();
-        let version = self.version();
+        let change = self.change();
         drop(s);
-        self.notify(id, view.shm_key, version, &att);
+        self.notify(id, view.shm_key, change, att);
         Ok(view)
     }
 
@@ -293,30 +298,25 @@ impl Engine {
         }
         let att = s.attitude();
         let (id, key) = (s.id.clone(), s.shm_key);
-        let version = self.version();
+        let change = self.change();
         drop(s);
-        self.notify(&id, key, version, &att);
+        self.notify(&id, key, change, att);
         Ok(ok)
     }
 
     /// The next change number (call with the stream's lock held).
-    fn version(&self) -> u64 {
-        self.next_version.fetch_add(1, Ordering::Relaxed)
+    fn change(&self) -> u64 {
+        self.next_change.fetch_add(1, Ordering::Relaxed)
     }
 
     /// Tells the sinks, after the stream's lock is released (so a slow sink
-    /// never holds a stream up); `version` orders one stream's changes.
-    fn notify(&self, id: &str, shm_key: u64, version: u64, a: &AttitudeView) {
+    /// never holds a stream up); `change` orders one stream's changes.
+    fn notify(&self, id: &str, shm_key: u64, change: u64, view: AttitudeView) {
         let u = Update {
             id,
             shm_key,
-            version,
-            t_ns: a.t_ns,
-            attitude: a.attitude,
-            body_rate: a.body_rate,
-            body_angular_acceleration: a.body_angular_acceleration,
-            samples: a.samples,
-            body: a.body,
+            change,
+            view,
         };
         for sink in &self.sinks {
             sink.on_update(&u);
@@ -360,6 +360,22 @@ impl Engine {
     /// The attitude at a past time `t_ns`, from the kept history.
     pub fn attitude_at(&self, id: &str, t_ns: u64) -> Result<AttitudeView, HistoryError> {
         self.cell(id)?.stream.lock().attitude_at(t_ns)
+    }
+
+    /// The kept history between `from_t_ns` and `to_t_ns` (inclusive), oldest
+    /// first, at most `limit` entries (the contract's listing uses
+    /// [`HISTORY_PAGE_LIMIT`]); see [`HistoryPage::next_t_ns`] to continue.
+    pub fn history(
+        &self,
+        id: &str,
+        from_t_ns: u64,
+        to_t_ns: u64,
+        limit: usize,
+    ) -> Result<HistoryPage, HistoryError> {
+        self.cell(id)?
+            .stream
+            .lock()
+            .history(from_t_ns, to_t_ns, limit)
     }
 
     /// A snapshot of one stream (consistent: taken under its lock).

@@ -80,7 +80,7 @@ pub struct NotFound(pub String);
 pub enum RejectReason {
     /// A `t_ns` not after the previous one.
     OutOfOrder,
-    /// A NaN or infinite rate component.
+    /// A NaN or infinite component (gyro, acc or mag).
     NonFinite,
     /// A rate whose magnitude exceeds `max_rate`.
     RateLimit,
@@ -140,13 +140,15 @@ pub enum IngestError {
         /// The previous time (in the batch, or the last accepted).
         prev_t_ns: u64,
     },
-    /// Sample `index` has a non-finite gyro component.
-    #[error("samples[{index}]: gyro {gyro:?} is not finite")]
+    /// Sample `index` has a non-finite component in `field`.
+    #[error("samples[{index}]: {field} {value:?} is not finite")]
     NonFinite {
         /// Index of the offending sample in the batch.
         index: usize,
-        /// Its rate.
-        gyro: [f64; 3],
+        /// The sample's member: `"gyro"`, `"acc"` or `"mag"`.
+        field: &'static str,
+        /// Its value.
+        value: [f64; 3],
     },
     /// Sample `index` has `|gyro| > max_rate`.
     #[error("samples[{index}]: |gyro| = {rate} rad/s exceeds max_rate {max_rate} rad/s")]
@@ -194,6 +196,14 @@ pub enum HistoryError {
     Empty {
         /// The requested time.
         t_ns: u64,
+    },
+    /// A history listing whose `from_t_ns` is after its `to_t_ns`.
+    #[error("from_t_ns {from_t_ns} is after to_t_ns {to_t_ns}")]
+    InvertedRange {
+        /// The lower bound asked for.
+        from_t_ns: u64,
+        /// The upper bound asked for.
+        to_t_ns: u64,
     },
     /// `t_ns` is outside `[oldest_t_ns, newest_t_ns]`.
     #[error("t_ns {t_ns} is outside the kept history [{oldest_t_ns}, {newest_t_ns}]")]

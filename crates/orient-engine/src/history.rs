@@ -71,6 +71,28 @@ impl History {
         self.entries.reserve(additional);
     }
 
+    /// The entries with `from_t_ns ≤ t_ns ≤ to_t_ns`, oldest first, at most
+    /// `limit` of them, and the time of the first one left out (`None`: none
+    /// was). Each is exactly what [`History::at`] answers at its time.
+    pub fn range(
+        &self,
+        from_t_ns: u64,
+        to_t_ns: u64,
+        limit: usize,
+    ) -> (Vec<HistoryEntry>, Option<u64>) {
+        let start = self.entries.partition_point(|e| e.t_ns < from_t_ns);
+        let end = self
+            .entries
+            .partition_point(|e| e.t_ns <= to_t_ns)
+            .max(start);
+        let take = (end - start).min(limit);
+        let next = (end - start > take).then(|| self.entries[start + take].t_ns);
+        (
+            self.entries.range(start..start + take).copied().collect(),
+            next,
+        )
+    }
+
     /// The attitude at `t_ns`: the stored one at a sample time, otherwise the
     /// slerp between the two samples around it (rate interpolated linearly).
     pub fn at(&self, t_ns: u64) -> Result<Interpolated, HistoryError> {

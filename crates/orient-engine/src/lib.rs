@@ -20,13 +20,19 @@ mod id;
 mod sink;
 mod stream;
 
-pub use config::{Body, MAX_HISTORY_S, MAX_RATE_LIMIT, RawBody, RawStreamConfig, StreamConfig};
-pub use engine::{Engine, EngineConfig, Persisted};
+pub use config::{
+    Body, MAX_GYRO_BIAS, MAX_HISTORY_S, MAX_RATE_LIMIT, RawBody, RawStreamConfig, StreamConfig,
+};
+pub use engine::{Engine, EngineConfig, HISTORY_PAGE_LIMIT, Persisted};
 pub use error::{
     ConfigError, CreateError, HistoryError, IngestError, NotFound, PatchError, RejectReason,
 };
 pub use history::HistoryEntry;
 pub use id::{StreamId, shm_key_for};
-pub use orient_core::{GyroFrame, Integrator};
+pub use orient_core::{
+    EstimateView, EstimatorKind, EstimatorState, GyroFrame, Integrator, RateSample,
+};
 pub use sink::{Sink, Update};
-pub use stream::{AttitudeView, Counters, IngestOk, Sample, StreamSnapshot, StreamView};
+pub use stream::{
+    AttitudeView, Counters, ForcesView, HistoryPage, IngestOk, Sample, StreamSnapshot, StreamView,
+};

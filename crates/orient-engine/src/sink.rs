@@ -1,10 +1,9 @@
 //! The synchronous output trait through which transports learn of updates.
 
-use crate::config::Body;
-use orient_core::quat::{Quat, Vec3};
+use crate::stream::AttitudeView;
 
 /// One stream's state right after an accepted batch, a body patch, or a
-/// replace (which resets it: `t_ns` is then `None`).
+/// replace (which resets it: `view.t_ns` is then `None`).
 #[derive(Debug, Clone, Copy)]
 pub struct Update<'a> {
     /// Stream id.
@@ -16,34 +15,9 @@ pub struct Update<'a> {
     /// stream's lock is released, so two threads changing one stream may
     /// reach a sink in the other order: a sink that keeps "the latest" per
     /// stream keeps the highest number.
-    pub version: u64,
-    /// Newest sample time (`None` before the first sample).
-    pub t_ns: Option<u64>,
-    /// Attitude, body → world.
-    pub attitude: Quat,
-    /// Body rate, body coordinates, rad/s.
-    pub body_rate: Vec3,
-    /// Its derivative, rad/s².
-    pub body_angular_acceleration: Vec3,
-    /// Samples accepted since create/replace.
-    pub samples: u64,
-    /// Body parameters.
-    pub body: Body,
-}
-
-impl Update<'_> {
-    /// The update as the view a reader of the stream would get.
-    #[must_use]
-    pub fn view(&self) -> crate::stream::AttitudeView {
-        crate::stream::AttitudeView {
-            t_ns: self.t_ns,
-            attitude: self.attitude,
-            body_rate: self.body_rate,
-            body_angular_acceleration: self.body_angular_acceleration,
-            samples: self.samples,
-            body: self.body,
-        }
-    }
+    pub change: u64,
+    /// The stream's current attitude, exactly what a reader would get.
+    pub view: AttitudeView,
 }
 
 /// Receives updates from the engine. Called synchronously on the ingesting

@@ -1,22 +1,43 @@
-//! One stream: configuration, propagator, history and counters, with the
+//! One stream: configuration, estimator, history and counters, with the
 //! contract's batch semantics (validate everything, then apply).
 
 use crate::config::{Body, StreamConfig};
 use crate::error::{HistoryError, IngestError, RejectReason};
 use crate::history::{History, HistoryEntry};
-use orient_core::integrate::{PropagatorConfig, PropagatorState};
 use orient_core::quat::{Quat, Vec3};
-use orient_core::{Propagator, StepOutcome};
+use orient_core::rotation::rotate;
+use orient_core::{
+    EstimateView, Estimator, EstimatorKind, EstimatorState, Forces, ImuSample, StepOutcome,
+    fictitious_forces,
+};
 use std::sync::Arc;
 
-/// One gyro sample: time (ns, strictly increasing per stream) and rate
-/// (rad/s, in the stream's `gyro_frame`).
+/// One sample: time (ns, strictly increasing per stream), gyro rate (rad/s,
+/// in the stream's `gyro_frame`) and, optionally, the accelerometer (m/s²)
+/// and magnetometer (any unit) readings taken with it (body frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
     /// ns, any epoch.
     pub t_ns: u64,
     /// rad/s `[x, y, z]`.
     pub gyro: [f64; 3],
+    /// m/s² `[x, y, z]` (specific force), if the sample carries one.
+    pub acc: Option<[f64; 3]>,
+    /// `[x, y, z]`, any unit (the same for the whole stream), if the sample carries one.
+    pub mag: Option<[f64; 3]>,
+}
+
+impl Sample {
+    /// A gyro-only sample.
+    #[must_use]
+    pub fn gyro(t_ns: u64, gyro: [f64; 3]) -> Self {
+        Self {
+            t_ns,
+            gyro,
+            acc: None,
+            mag: None,
+        }
+    }
 }
 
 /// A stream's counters since it was created or last replaced.
@@ -53,14 +74,16 @@ pub struct IngestOk {
     pub gaps: u64,
 }
 
-/// The current (or a past) attitude of a stream, with what a reader needs.
+/// The current (or a past) attitude of a stream, with what a reader needs:
+/// the one type every reader and every sink gets (HTTP, WebSocket, shared
+/// memory), so each of them only translates it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttitudeView {
     /// Newest (or requested) sample time; `None` before the first sample.
     pub t_ns: Option<u64>,
     /// Attitude, body → world, unit norm.
     pub attitude: Quat,
-    /// Body rate, body coordinates, rad/s.
+    /// Bias-corrected body rate, body coordinates, rad/s.
     pub body_rate: Vec3,
     /// Derivative of the body rate at the newest sample, rad/s² (zero for past queries
     /// — the history keeps attitude and rate only).
@@ -69,6 +92,50 @@ pub struct AttitudeView {
     pub samples: u64,
     /// The body parameters (for forces).
     pub body: Body,
+    /// Bias, rest, disturbance and covariance at the newest sample; `None`
+    /// for a past time (the history keeps attitudes and rates only).
+    pub estimate: Option<EstimateView>,
+}
+
+/// The fictitious forces on the body's point (contract formulas, see
+/// [`orient_core::forces`]) in both frames.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForcesView {
+    /// Body coordinates.
+    pub body: Forces,
+    /// World coordinates (`R ·` each).
+    pub world: Forces,
+}
+
+impl AttitudeView {
+    /// The fictitious forces of this view, from its bias-corrected rate and
+    /// its angular acceleration: computed here once, so that every transport
+    /// reports the same numbers.
+    #[must_use]
+    pub fn forces(&self) -> ForcesView {
+        let b = &self.body;
+        let body = fictitious_forces(
+            b.mass_kg,
+            &self.body_rate,
+            &self.body_angular_acceleration,
+            &b.point_m,
+            &b.point_velocity_mps,
+        );
+        ForcesView {
+            body,
+            world: body.map(|v| rotate(&self.attitude, v)),
+        }
+    }
+}
+
+/// One answer of a history listing ([`crate::Engine::history`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct HistoryPage {
+    /// The kept entries in the range asked for, oldest first.
+    pub entries: Vec<HistoryEntry>,
+    /// When more entries of the range remain: the time of the first of them
+    /// (the inclusive lower bound that continues the listing).
+    pub next_t_ns: Option<u64>,
 }
 
 /// A stream's description: id, config, key, counters.
@@ -102,8 +169,8 @@ pub struct StreamSnapshot {
     pub epoch: u64,
     /// Configuration (with the current body).
     pub config: StreamConfig,
-    /// The propagator's dynamic state.
-    pub propagator: PropagatorState,
+    /// The estimator's dynamic state.
+    pub estimator: EstimatorState,
     /// Counters.
     pub counters: Counters,
     /// The kept history, oldest first.
@@ -117,17 +184,9 @@ pub(crate) struct Stream {
     /// See [`StreamSnapshot::epoch`].
     pub epoch: u64,
     pub config: StreamConfig,
-    pub prop: Propagator,
+    pub est: Estimator,
     pub counters: Counters,
     pub history: History,
-}
-
-fn prop_config(c: &StreamConfig) -> PropagatorConfig {
-    PropagatorConfig {
-        integrator: c.integrator,
-        frame: c.gyro_frame,
-        max_gap_ns: c.max_gap_ns(),
-    }
 }
 
 impl Stream {
@@ -137,7 +196,7 @@ impl Stream {
             shm_key,
             epoch,
             config,
-            prop: Propagator::new(config.initial_attitude, prop_config(&config)),
+            est: Estimator::new(config.estimator_config()),
             counters: Counters::default(),
             history: History::default(),
         }
@@ -149,7 +208,7 @@ impl Stream {
             shm_key: s.shm_key,
             epoch: s.epoch,
             config: s.config,
-            prop: Propagator::restore(prop_config(&s.config), s.propagator),
+            est: Estimator::restore(s.config.estimator_config(), &s.estimator),
             counters: s.counters,
             history: History::from_entries(s.history),
         }
@@ -161,7 +220,7 @@ impl Stream {
             shm_key: self.shm_key,
             epoch: self.epoch,
             config: self.config,
-            propagator: *self.prop.state(),
+            estimator: self.est.state(),
             counters: self.counters,
             history: self.history.entries().copied().collect(),
         }
@@ -178,7 +237,7 @@ impl Stream {
             });
         }
         let max_rate_sq = self.config.max_rate * self.config.max_rate;
-        let mut prev = self.prop.last_t_ns();
+        let mut prev = self.est.last_t_ns();
         for (index, s) in samples.iter().enumerate() {
             if let Some(p) = prev
                 && s.t_ns <= p
@@ -189,11 +248,20 @@ impl Stream {
                     prev_t_ns: p,
                 });
             }
-            if !s.gyro.iter().all(|x| x.is_finite()) {
-                return Err(IngestError::NonFinite {
-                    index,
-                    gyro: s.gyro,
-                });
+            for (field, v) in [
+                ("gyro", Some(&s.gyro)),
+                ("acc", s.acc.as_ref()),
+                ("mag", s.mag.as_ref()),
+            ] {
+                if let Some(v) = v
+                    && !v.iter().all(|x| x.is_finite())
+                {
+                    return Err(IngestError::NonFinite {
+                        index,
+                        field,
+                        value: *v,
+                    });
+                }
             }
             let r2 = s.gyro[0] * s.gyro[0] + s.gyro[1] * s.gyro[1] + s.gyro[2] * s.gyro[2];
             if r2 > max_rate_sq {
@@ -225,16 +293,24 @@ impl Stream {
         self.history
             .reserve(samples.len().min(crate::history::MAX_HISTORY_ENTRIES));
         let mut gaps = 0;
+        // A gyro stream validates its samples' acc and mag and ignores them.
+        let fuses = self.config.estimator != EstimatorKind::Gyro;
         for s in samples {
+            let sample = ImuSample {
+                t_ns: s.t_ns,
+                gyro: Vec3::from(s.gyro),
+                acc: s.acc.filter(|_| fuses).map(Vec3::from),
+                mag: s.mag.filter(|_| fuses).map(Vec3::from),
+            };
             // Validated above: step cannot fail (times strictly increase).
-            if let Ok(StepOutcome::Gap) = self.prop.step(s.t_ns, Vec3::from(s.gyro)) {
+            if let Ok(StepOutcome::Gap) = self.est.step(&sample) {
                 gaps += 1;
             }
             self.history.push(
                 HistoryEntry {
                     t_ns: s.t_ns,
-                    q: self.prop.attitude(),
-                    body_rate: self.prop.body_rate(),
+                    q: self.est.attitude(),
+                    body_rate: self.est.body_rate(),
                 },
                 history_ns,
             );
@@ -243,20 +319,21 @@ impl Stream {
         self.counters.gaps += gaps;
         Ok(IngestOk {
             accepted: samples.len(),
-            t_ns: self.prop.last_t_ns(),
-            attitude: self.prop.attitude(),
+            t_ns: self.est.last_t_ns(),
+            attitude: self.est.attitude(),
             gaps,
         })
     }
 
     pub fn attitude(&self) -> AttitudeView {
         AttitudeView {
-            t_ns: self.prop.last_t_ns(),
-            attitude: self.prop.attitude(),
-            body_rate: self.prop.body_rate(),
-            body_angular_acceleration: self.prop.body_angular_acceleration(),
+            t_ns: self.est.last_t_ns(),
+            attitude: self.est.attitude(),
+            body_rate: self.est.body_rate(),
+            body_angular_acceleration: self.est.body_angular_acceleration(),
             samples: self.counters.accepted,
             body: self.config.body,
+            estimate: Some(self.est.view()),
         }
     }
 
@@ -270,7 +347,21 @@ impl Stream {
             body_angular_acceleration: Vec3::zeros(),
             samples: self.counters.accepted.saturating_sub(after),
             body: self.config.body,
+            estimate: None,
         })
+    }
+
+    pub fn history(
+        &self,
+        from_t_ns: u64,
+        to_t_ns: u64,
+        limit: usize,
+    ) -> Result<HistoryPage, HistoryError> {
+        if from_t_ns > to_t_ns {
+            return Err(HistoryError::InvertedRange { from_t_ns, to_t_ns });
+        }
+        let (entries, next_t_ns) = self.history.range(from_t_ns, to_t_ns, limit);
+        Ok(HistoryPage { entries, next_t_ns })
     }
 
     pub fn view(&self) -> StreamView {
@@ -279,7 +370,7 @@ impl Stream {
             shm_key: self.shm_key,
             config: self.config,
             counters: self.counters,
-            t_ns: self.prop.last_t_ns(),
+            t_ns: self.est.last_t_ns(),
         }
     }
 }

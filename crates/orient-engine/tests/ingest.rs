@@ -6,6 +6,9 @@ use orient_engine::{
     Engine, EngineConfig, GyroFrame, IngestError, Integrator, Persisted, RawBody, RawStreamConfig,
     RejectReason, Sample, Sink, StreamId, StreamSnapshot, Update,
 };
+#[path = "ingest/estimation.rs"]
+mod estimation;
+
 use parking_lot::Mutex;
 use proptest::prelude::*;
 use std::sync::Arc;
@@ -23,10 +26,7 @@ fn ramp(n: usize, t0: u64, dt: u64) -> Vec<Sample> {
         .map(|k| {
             let t = t0 + k as u64 * dt;
             let s = t as f64 * 1e-9;
-            Sample {
-                t_ns: t,
-                gyro: [0.3 * s.sin(), -0.2, 0.5 + 0.1 * s],
-            }
+            Sample::gyro(t, [0.3 * s.sin(), -0.2, 0.5 + 0.1 * s])
         })
         .collect()
 }
@@ -97,15 +97,7 @@ fn first_sample_sets_clock_only() {
         },
     )
     .unwrap();
-    let ok = e
-        .ingest(
-            "s",
-            &[Sample {
-                t_ns: 42,
-                gyro: [1.0, 2.0, 3.0],
-            }],
-        )
-        .unwrap();
+    let ok = e.ingest("s", &[Sample::gyro(42, [1.0, 2.0, 3.0])]).unwrap();
     assert_eq!(ok.t_ns, Some(42));
     assert_eq!(orient_core::quat::to_xyzw(&ok.attitude), q0);
     let a = e.attitude("s").unwrap();
@@ -127,7 +119,8 @@ fn rejected_batches_change_nothing() {
     .unwrap();
     e.ingest("s", &ramp(20, 1_000, 1_000_000)).unwrap();
     let before = state(&e, "s");
-    let last = before.propagator.knots[usize::from(before.propagator.len) - 1].t_ns;
+    let last =
+        before.estimator.propagator.knots[usize::from(before.estimator.propagator.len) - 1].t_ns;
     let mut good = ramp(5, last + 1_000_000, 1_000_000);
     let cases: Vec<(Vec<Sample>, RejectReason, usize)> = {
         let mut v = Vec::new();
@@ -196,39 +189,14 @@ fn gaps_hold_the_attitude_and_are_counted() {
     )
     .unwrap();
     let w = [0.0, 0.0, 1.0];
-    e.ingest(
-        "g",
-        &[
-            Sample { t_ns: 0, gyro: w },
-            Sample {
-                t_ns: 100_000_000,
-                gyro: w,
-            },
-        ],
-    )
-    .unwrap();
-    let held = e.attitude("g").unwrap().attitude;
-    let ok = e
-        .ingest(
-            "g",
-            &[Sample {
-                t_ns: 700_000_000,
-                gyro: w,
-            }],
-        )
+    e.ingest("g", &[Sample::gyro(0, w), Sample::gyro(100_000_000, w)])
         .unwrap();
+    let held = e.attitude("g").unwrap().attitude;
+    let ok = e.ingest("g", &[Sample::gyro(700_000_000, w)]).unwrap();
     assert_eq!(ok.gaps, 1);
     assert_eq!(ok.attitude, held);
     // The clock restarted at 0.7 s: the next 0.1 s integrates again.
-    let ok = e
-        .ingest(
-            "g",
-            &[Sample {
-                t_ns: 800_000_000,
-                gyro: w,
-            }],
-        )
-        .unwrap();
+    let ok = e.ingest("g", &[Sample::gyro(800_000_000, w)]).unwrap();
     let turned = orient_core::rotation::angle_between(&held, &ok.attitude);
     assert!((turned - 0.1).abs() < 1e-12, "{turned}");
     assert_eq!(e.view("g").unwrap().counters.gaps, 1);
@@ -246,12 +214,7 @@ fn history_queries() {
     )
     .unwrap();
     let w = [0.0, 0.0, 1.0];
-    let batch: Vec<Sample> = (0..=300)
-        .map(|k| Sample {
-            t_ns: k * 10_000_000,
-            gyro: w,
-        })
-        .collect();
+    let batch: Vec<Sample> = (0..=300).map(|k| Sample::gyro(k * 10_000_000, w)).collect();
     e.ingest("h", &batch).unwrap();
     // Exact at a sample time: the stored attitude (2.5 s → 2.5 rad about z).
     let at = e.attitude_at("h", 2_500_000_000).unwrap();
@@ -411,7 +374,9 @@ fn epoch_changes_on_create_and_replace_only_and_survives_restore() {
 struct Recorder(Mutex<Vec<(String, Option<u64>, u64)>>);
 impl Sink for Recorder {
     fn on_update(&self, u: &Update<'_>) {
-        self.0.lock().push((u.id.to_string(), u.t_ns, u.samples));
+        self.0
+            .lock()
+            .push((u.id.to_string(), u.view.t_ns, u.view.samples));
     }
 }
 
@@ -455,10 +420,7 @@ fn readers_never_see_half_a_batch() {
         std::thread::spawn(move || {
             for b in 0..200u64 {
                 let batch: Vec<Sample> = (0..100)
-                    .map(|k| Sample {
-                        t_ns: (b * 100 + k) * 1_000_000,
-                        gyro: [0.0, 0.0, w],
-                    })
+                    .map(|k| Sample::gyro((b * 100 + k) * 1_000_000, [0.0, 0.0, w]))
                     .collect();
                 e.ingest("c", &batch).unwrap();
             }
@@ -493,7 +455,7 @@ fn arb_samples() -> impl Strategy<Value = Vec<Sample>> {
         v.into_iter()
             .map(|(dt, gyro)| {
                 t += dt;
-                Sample { t_ns: t, gyro }
+                Sample::gyro(t, gyro)
             })
             .collect()
     })

@@ -52,10 +52,7 @@ fn hundred_thousand_idle_streams_fit_in_200_mib() {
     let b0 = LIVE.load(Ordering::Relaxed);
     for k in 0..20u64 {
         let batch: Vec<orient_engine::Sample> = (0..1000)
-            .map(|j| orient_engine::Sample {
-                t_ns: (k * 1000 + j) * 1_000_000,
-                gyro: [0.1, 0.2, 0.3],
-            })
+            .map(|j| orient_engine::Sample::gyro((k * 1000 + j) * 1_000_000, [0.1, 0.2, 0.3]))
             .collect();
         e.ingest("busy", &batch).unwrap();
     }

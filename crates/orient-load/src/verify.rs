@@ -90,7 +90,11 @@ impl Ledger {
         assumed: Integrator,
     ) -> Self {
         let max_gap_ns = (desc.config.max_gap_s * 1e9) as u64;
-        let q0 = orient_core::quat::from_xyzw(desc.config.initial_attitude);
+        // The harness creates gyro streams, which always report their start
+        // (only imu/marg streams may start from their sensors).
+        let q0 = orient_core::quat::from_xyzw(
+            desc.config.initial_attitude.unwrap_or([0.0, 0.0, 0.0, 1.0]),
+        );
         let cfg = PropagatorConfig {
             integrator: core_integrator(assumed),
             frame: GyroFrame::Body,
@@ -348,7 +352,7 @@ mod tests {
         StreamDescription {
             id: "s".into(),
             config: StreamConfig {
-                initial_attitude: q0,
+                initial_attitude: Some(q0),
                 gyro_frame: WireFrame::Body,
                 integrator: Integrator::Coning,
                 max_rate: 100.0,
@@ -359,6 +363,10 @@ mod tests {
                     point: [0.0; 3],
                     point_velocity: [0.0; 3],
                 },
+                estimator: Default::default(),
+                gyro_bias: [0.0; 3],
+                estimate_bias: false,
+                rate_sample: Default::default(),
             },
             shm_key: 1,
             counters: Counters::default(),

@@ -15,10 +15,7 @@ use std::time::{Duration, Instant};
 
 fn samples(t0: u64, n: usize) -> Vec<Sample> {
     (0..n as u64)
-        .map(|k| Sample {
-            t_ns: t0 + k * 1000,
-            gyro: [0.1, -0.2, 0.3],
-        })
+        .map(|k| Sample::gyro(t0 + k * 1000, [0.1, -0.2, 0.3]))
         .collect()
 }
 

@@ -179,10 +179,7 @@ impl Case {
 const MS: u64 = 1_000_000;
 
 fn s(t_ms: u64, gyro: [f64; 3]) -> Sample {
-    Sample {
-        t_ns: t_ms * MS,
-        gyro,
-    }
+    Sample::gyro(t_ms * MS, gyro)
 }
 
 /// `n` samples every 10 ms from `t0_ms`, at a slowly changing rate.

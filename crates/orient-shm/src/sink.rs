@@ -4,27 +4,24 @@
 use crate::stats::{Counters, add};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::ipc_threadsafe;
-use orient_core::quat::{Quat, Vec3};
-use orient_engine::{Body, Sink, Update};
+use orient_engine::{AttitudeView, Sink, Update};
 use parking_lot::Mutex;
 use std::collections::{HashMap, VecDeque};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// What the thread publishes for one update (the engine's [`Update`] without the id).
+/// What the thread publishes for one update: the engine's [`Update`] without
+/// the id (owned, so it can wait in the outbox).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Pending {
     pub shm_key: u64,
     /// The engine's change number (0: not from an update, e.g. at start).
-    pub version: u64,
-    pub t_ns: Option<u64>,
-    pub attitude: Quat,
-    pub body_rate: Vec3,
-    pub body_angular_acceleration: Vec3,
-    pub samples: u64,
-    pub body: Body,
+    pub change: u64,
+    pub view: AttitudeView,
 }
 
-/// One outbox entry, in engine order.
+/// One outbox entry, in engine order. (An update is a few hundred bytes, kept
+/// by value: boxing it would allocate on the ingest path.)
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum Event {
     Update(Pending),
@@ -93,7 +90,7 @@ impl Shared {
             } else {
                 let older = match (o.overflow.get(&ev.key()), &ev) {
                     // An update that lost a race to a newer one stays out.
-                    (Some(Event::Update(kept)), Event::Update(new)) => new.version < kept.version,
+                    (Some(Event::Update(kept)), Event::Update(new)) => new.change < kept.change,
                     _ => false,
                 };
                 if older || o.overflow.insert(ev.key(), ev).is_some() {
@@ -136,13 +133,8 @@ impl Sink for ShmSink {
     fn on_update(&self, u: &Update<'_>) {
         self.shared.push(Event::Update(Pending {
             shm_key: u.shm_key,
-            version: u.version,
-            t_ns: u.t_ns,
-            attitude: u.attitude,
-            body_rate: u.body_rate,
-            body_angular_acceleration: u.body_angular_acceleration,
-            samples: u.samples,
-            body: u.body,
+            change: u.change,
+            view: u.view,
         }));
     }
 

@@ -15,7 +15,6 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
-use orient_core::fictitious_forces;
 use orient_core::quat::to_xyzw;
 use orient_core::rotation::to_matrix;
 use orient_engine::{AttitudeView, Engine, IngestError, Sample};
@@ -638,10 +637,12 @@ impl Worker {
             n += 1;
             let header = *sample.user_header();
             self.samples.clear();
-            self.samples.extend(sample.payload().iter().map(|g| Sample {
-                t_ns: g.t_ns,
-                gyro: g.gyro,
-            }));
+            self.samples.extend(
+                sample
+                    .payload()
+                    .iter()
+                    .map(|g| Sample::gyro(g.t_ns, g.gyro)),
+            );
             // Release the shared-memory sample before the engine works on the copy.
             drop(sample);
             let result = self.ingest(header);
@@ -712,11 +713,11 @@ impl Worker {
                 // Updates of one stream from two threads may arrive in the
                 // other order: never publish one older than the last.
                 let last = self.last_version.entry(p.shm_key).or_insert(0);
-                if p.version < *last {
+                if p.change < *last {
                     add(&self.shared.counters.attitudes_coalesced, 1);
                     return;
                 }
-                *last = p.version;
+                *last = p.change;
                 self.publish(&p);
             }
             Event::Removed(key) => {
@@ -1013,38 +1014,27 @@ fn classify(e: &IngestError) -> (u32, Option<usize>) {
     }
 }
 
-pub(crate) fn pending_of(shm_key: u64, a: &AttitudeView) -> Pending {
+pub(crate) fn pending_of(shm_key: u64, view: &AttitudeView) -> Pending {
     Pending {
         shm_key,
-        version: 0,
-        t_ns: a.t_ns,
-        attitude: a.attitude,
-        body_rate: a.body_rate,
-        body_angular_acceleration: a.body_angular_acceleration,
-        samples: a.samples,
-        body: a.body,
+        change: 0,
+        view: *view,
     }
 }
 
 /// The wire message of an update: the same numbers HTTP's attitude and forces
-/// documents carry (contract formulas; body-frame forces).
+/// documents carry (the engine's view and its forces; body-frame forces).
 pub(crate) fn attitude_message(p: &Pending) -> Attitude {
-    let m = to_matrix(&p.attitude);
-    let b = &p.body;
-    let f = fictitious_forces(
-        b.mass_kg,
-        &p.body_rate,
-        &p.body_angular_acceleration,
-        &b.point_m,
-        &b.point_velocity_mps,
-    );
+    let a = &p.view;
+    let m = to_matrix(&a.attitude);
+    let f = a.forces().body;
     Attitude {
         shm_key: p.shm_key,
-        t_ns: p.t_ns.unwrap_or(0),
-        samples: p.samples,
-        flags: if p.t_ns.is_some() { ATTITUDE_HAS_T } else { 0 },
+        t_ns: a.t_ns.unwrap_or(0),
+        samples: a.samples,
+        flags: if a.t_ns.is_some() { ATTITUDE_HAS_T } else { 0 },
         reserved: 0,
-        quaternion: to_xyzw(&p.attitude),
+        quaternion: to_xyzw(&a.attitude),
         matrix: [
             m[(0, 0)],
             m[(0, 1)],
@@ -1056,8 +1046,8 @@ pub(crate) fn attitude_message(p: &Pending) -> Attitude {
             m[(2, 1)],
             m[(2, 2)],
         ],
-        angular_velocity: p.body_rate.into(),
-        angular_acceleration: p.body_angular_acceleration.into(),
+        angular_velocity: a.body_rate.into(),
+        angular_acceleration: a.body_angular_acceleration.into(),
         centrifugal: f.centrifugal.into(),
         coriolis: f.coriolis.into(),
         euler: f.euler.into(),

@@ -221,16 +221,19 @@ fn an_update_that_arrives_after_a_newer_one_of_its_stream_is_not_published() {
             &RawStreamConfig::default(),
         )
         .unwrap();
-    let update = |version: u64, samples: u64| orient_engine::Update {
+    let update = |change: u64, samples: u64| orient_engine::Update {
         id: "o",
         shm_key: v.shm_key,
-        version,
-        t_ns: Some(samples * 1000),
-        attitude: orient_core::quat::quat(0.0, 0.0, 0.0, 1.0),
-        body_rate: orient_core::Vec3::zeros(),
-        body_angular_acceleration: orient_core::Vec3::zeros(),
-        samples,
-        body: orient_engine::Body::default(),
+        change,
+        view: orient_engine::AttitudeView {
+            t_ns: Some(samples * 1000),
+            attitude: orient_core::quat::quat(0.0, 0.0, 0.0, 1.0),
+            body_rate: orient_core::Vec3::zeros(),
+            body_angular_acceleration: orient_core::Vec3::zeros(),
+            samples,
+            body: orient_engine::Body::default(),
+            estimate: None,
+        },
     };
     sink.on_update(&update(10, 5));
     sink.on_update(&update(7, 3)); // older, arrives later

@@ -7,27 +7,37 @@
 //! `[u16 version][body …][u32 crc32]`, where the CRC (IEEE, as `crc32fast`
 //! computes it) covers every byte before it, version included.
 //!
-//! Body of version 2 (all integers and `f64`s little-endian; `f64` is its IEEE
-//! bit pattern, so values round-trip bit for bit):
+//! Body of version 3 (all integers and `f64`s little-endian; `f64` is its IEEE
+//! bit pattern, so values round-trip bit for bit); the rows marked v3 are
+//! not in version 2:
 //!
 //! | field | encoding |
 //! | --- | --- |
 //! | id | `u16` length, then that many ASCII bytes (must equal the key) |
 //! | shm_key | `u64` |
 //! | epoch | `u64` (see [`StreamSnapshot::epoch`]) |
-//! | config.initial_attitude | 4 × `f64`, `[x, y, z, w]` |
+//! | config.initial_attitude | 4 × `f64`, `[x, y, z, w]` (v3: all zero when absent) |
 //! | config.gyro_frame | `u8`: 0 body, 1 world |
 //! | config.integrator | `u8`: 0 euler, 1 exp, 2 coning |
 //! | config.max_rate, max_gap_s, history_s | 3 × `f64` |
 //! | config.body | `f64` mass_kg, 3 × `f64` point_m, 3 × `f64` point_velocity_mps |
+//! | v3: config.initial_attitude present | `u8`: 0 absent (from the sensors), 1 present |
+//! | v3: config.estimator | `u8`: 0 gyro, 1 imu, 2 marg |
+//! | v3: config.gyro_bias | 3 × `f64` |
+//! | v3: config.estimate_bias | `u8`: 0 or 1 |
+//! | v3: config.rate_sample | `u8`: 0 instant, 1 mean |
 //! | propagator.q | 4 × `f64`, `[x, y, z, w]` |
 //! | propagator.len | `u8`, ≤ 3 |
 //! | propagator.knots | always 3 × (`u64` t_ns, 3 × `f64` rate): unused knots too, so that a restored state compares equal |
+//! | v3: estimator.filter | `u32` count n (≤ [`MAX_FILTER_LEN`]), then n × `f64` (bit patterns, kept as they are: the estimator's own layout) |
 //! | counters.accepted, counters.gaps | 2 × `u64` |
 //! | counters.rejected | `u8` count n (≤ the engine's reasons), then n × `u64` in `RejectReason::ALL` order; reasons added later read as 0 |
 //! | kept history | `u64` count, `u64` oldest t_ns, `u64` newest t_ns (0, 0 when the count is 0): the range of the stream's rows in `history` |
 //!
-//! Version 1 (the whole history inline, no epoch) is no longer read.
+//! Version 2 (before estimation) is still read: its streams are `gyro`
+//! streams with the defaults (no bias, `instant` rates, an empty filter
+//! state), which is exactly what they were. Version 1 (the whole history
+//! inline, no epoch) is no longer read.
 //!
 //! # History row (table `history`, key = `(stream id, t_ns)`)
 //! `[4 × f64 q (x, y, z, w)][3 × f64 body_rate][u32 crc32]`:
@@ -50,12 +60,19 @@
 use orient_core::integrate::{Knot, PropagatorState};
 use orient_core::quat::{Quat, Vec3, from_xyzw, to_xyzw};
 use orient_engine::{
-    Body, Counters, GyroFrame, HistoryEntry, Integrator, RawBody, RawStreamConfig, RejectReason,
-    StreamConfig, StreamId, StreamSnapshot,
+    Body, Counters, EstimatorKind, EstimatorState, GyroFrame, HistoryEntry, Integrator, RateSample,
+    RawBody, RawStreamConfig, RejectReason, StreamConfig, StreamId, StreamSnapshot,
 };
 
-/// The record version this build writes (and the only one it reads).
-pub const FORMAT_VERSION: u16 = 2;
+/// The record version this build writes.
+pub const FORMAT_VERSION: u16 = 3;
+
+/// The older record version this build still reads (see the module docs).
+pub const FORMAT_VERSION_V2: u16 = 2;
+
+/// The most numbers an estimator's filter state may hold in a record (a
+/// bound for the decoder; the estimator keeps a few dozen).
+pub const MAX_FILTER_LEN: usize = 4096;
 
 /// Bytes of one history row's value (the time is in the key).
 pub const HISTORY_ROW_BYTES: usize = 4 * 8 + 3 * 8 + 4;
@@ -70,7 +87,9 @@ const FIXED_BYTES: usize = 2 // version
     + 8 // shm_key
     + 8 // epoch
     + 4 * 8 + 1 + 1 + 3 * 8 + 7 * 8 // config
+    + 1 + 1 + 3 * 8 + 1 + 1 // config (v3): attitude flag, estimator, bias, estimate_bias, rate_sample
     + 4 * 8 + 1 + 3 * (8 + 3 * 8) // propagator
+    + 4 // filter count (its numbers: 8 bytes each on top)
     + 8 + 8 + 1 + RejectReason::ALL.len() * 8 // counters
     + 3 * 8 // kept history: count, oldest, newest
     + 4; // crc
@@ -95,7 +114,7 @@ pub enum DecodeError {
     },
     /// A record version this build does not know (written by a newer build,
     /// or damaged).
-    #[error("unknown record version {found} (this build reads version {supported})")]
+    #[error("unknown record version {found} (this build reads versions 2 to {supported})")]
     UnknownVersion {
         /// The version in the record.
         found: u16,
@@ -181,7 +200,7 @@ impl Record {
 /// [`HISTORY_ROW_BYTES`] each on top).
 #[must_use]
 pub fn encoded_len(snap: &StreamSnapshot) -> usize {
-    FIXED_BYTES + snap.id.len()
+    FIXED_BYTES + snap.id.len() + 8 * snap.estimator.filter.len().min(MAX_FILTER_LEN)
 }
 
 /// Encodes `snap`'s state record (the current [`FORMAT_VERSION`]; its
@@ -189,6 +208,7 @@ pub fn encoded_len(snap: &StreamSnapshot) -> usize {
 ///
 /// An id longer than `u16::MAX` bytes cannot occur (the engine's ids are at
 /// most 128 bytes); it would be cut, and the record would then fail to decode.
+/// Likewise a filter state longer than [`MAX_FILTER_LEN`] numbers.
 #[must_use]
 pub fn encode(snap: &StreamSnapshot) -> Vec<u8> {
     let mut out = Vec::new();
@@ -211,7 +231,7 @@ pub fn encode_into(snap: &StreamSnapshot, out: &mut Vec<u8>) {
     w.u64(snap.epoch);
 
     let c = &snap.config;
-    w.quat(&c.initial_attitude);
+    w.quat(&c.initial_attitude.unwrap_or(Quat::new(0.0, 0.0, 0.0, 0.0)));
     w.u8(match c.gyro_frame {
         GyroFrame::Body => 0,
         GyroFrame::World => 1,
@@ -227,13 +247,30 @@ pub fn encode_into(snap: &StreamSnapshot, out: &mut Vec<u8>) {
     w.f64(c.body.mass_kg);
     w.vec3(&c.body.point_m);
     w.vec3(&c.body.point_velocity_mps);
+    w.u8(u8::from(c.initial_attitude.is_some()));
+    w.u8(match c.estimator {
+        EstimatorKind::Gyro => 0,
+        EstimatorKind::Imu => 1,
+        EstimatorKind::Marg => 2,
+    });
+    w.vec3(&c.gyro_bias);
+    w.u8(u8::from(c.estimate_bias));
+    w.u8(match c.rate_sample {
+        RateSample::Instant => 0,
+        RateSample::Mean => 1,
+    });
 
-    let p = &snap.propagator;
+    let p = &snap.estimator.propagator;
     w.quat(&p.q);
     w.u8(p.len);
     for k in &p.knots {
         w.u64(k.t_ns);
         w.vec3(&k.rate);
+    }
+    let filter = &snap.estimator.filter[..snap.estimator.filter.len().min(MAX_FILTER_LEN)];
+    w.u32(filter.len() as u32);
+    for &x in filter {
+        w.u64(x.to_bits());
     }
 
     let k = &snap.counters;
@@ -357,8 +394,19 @@ impl<'a> Reader<'a> {
     fn u16(&mut self, field: &'static str) -> Result<u16, DecodeError> {
         Ok(u16::from_le_bytes(self.take(field)?))
     }
+    fn u32(&mut self, field: &'static str) -> Result<u32, DecodeError> {
+        Ok(u32::from_le_bytes(self.take(field)?))
+    }
     fn u64(&mut self, field: &'static str) -> Result<u64, DecodeError> {
         Ok(u64::from_le_bytes(self.take(field)?))
+    }
+    /// A 0/1 flag.
+    fn flag(&mut self, field: &'static str) -> Result<bool, DecodeError> {
+        match self.u8(field)? {
+            0 => Ok(false),
+            1 => Ok(true),
+            t => Err(invalid(field, format!("{t} is not 0 or 1"))),
+        }
     }
     /// A finite `f64`.
     fn f64(&mut self, field: &'static str) -> Result<f64, DecodeError> {
@@ -399,20 +447,79 @@ pub fn decode(key: &str, bytes: &[u8]) -> Result<Record, DecodeError> {
     }
     let mut r = Reader { buf: body };
     let found = r.u16("version")?;
-    if found != FORMAT_VERSION {
+    if found != FORMAT_VERSION && found != FORMAT_VERSION_V2 {
         return Err(DecodeError::UnknownVersion {
             found,
             supported: FORMAT_VERSION,
         });
     }
-    let rec = decode_body(key, &mut r)?;
+    let rec = decode_body(key, &mut r, found)?;
     if !r.buf.is_empty() {
         return Err(DecodeError::TrailingBytes { count: r.buf.len() });
     }
     Ok(rec)
 }
 
-fn decode_body(key: &str, r: &mut Reader<'_>) -> Result<Record, DecodeError> {
+/// The v3 config fields; version 2 records are gyro streams with the defaults.
+struct Estimation {
+    initial_attitude_present: bool,
+    estimator: EstimatorKind,
+    gyro_bias: Vec3,
+    estimate_bias: bool,
+    rate_sample: RateSample,
+}
+
+fn decode_estimation(r: &mut Reader<'_>, version: u16) -> Result<Estimation, DecodeError> {
+    if version == FORMAT_VERSION_V2 {
+        return Ok(Estimation {
+            initial_attitude_present: true,
+            estimator: EstimatorKind::Gyro,
+            gyro_bias: Vec3::zeros(),
+            estimate_bias: false,
+            rate_sample: RateSample::Instant,
+        });
+    }
+    Ok(Estimation {
+        initial_attitude_present: r.flag("config.initial_attitude present")?,
+        estimator: match r.u8("config.estimator")? {
+            0 => EstimatorKind::Gyro,
+            1 => EstimatorKind::Imu,
+            2 => EstimatorKind::Marg,
+            t => return Err(invalid("config.estimator", format!("unknown tag {t}"))),
+        },
+        gyro_bias: r.vec3("config.gyro_bias")?,
+        estimate_bias: r.flag("config.estimate_bias")?,
+        rate_sample: match r.u8("config.rate_sample")? {
+            0 => RateSample::Instant,
+            1 => RateSample::Mean,
+            t => return Err(invalid("config.rate_sample", format!("unknown tag {t}"))),
+        },
+    })
+}
+
+fn decode_filter(r: &mut Reader<'_>, version: u16) -> Result<Vec<f64>, DecodeError> {
+    if version == FORMAT_VERSION_V2 {
+        return Ok(Vec::new());
+    }
+    let n = r.u32("estimator.filter")? as usize;
+    if n > MAX_FILTER_LEN {
+        return Err(invalid(
+            "estimator.filter",
+            format!("{n} numbers, at most {MAX_FILTER_LEN}"),
+        ));
+    }
+    // Checked against the bytes left before allocating.
+    if r.buf.len() < 8 * n {
+        return Err(DecodeError::Truncated {
+            field: "estimator.filter",
+        });
+    }
+    (0..n)
+        .map(|_| Ok(f64::from_bits(r.u64("estimator.filter")?)))
+        .collect()
+}
+
+fn decode_body(key: &str, r: &mut Reader<'_>, version: u16) -> Result<Record, DecodeError> {
     let id_len = usize::from(r.u16("id length")?);
     let id =
         std::str::from_utf8(r.bytes(id_len, "id")?).map_err(|e| invalid("id", e.to_string()))?;
@@ -446,19 +553,28 @@ fn decode_body(key: &str, r: &mut Reader<'_>) -> Result<Record, DecodeError> {
         point_m: r.vec3("config.body.point")?,
         point_velocity_mps: r.vec3("config.body.point_velocity")?,
     };
+    let est = decode_estimation(r, version)?;
+    if !est.initial_attitude_present && initial_attitude != [0.0; 4] {
+        return Err(invalid("config.initial_attitude", "absent but not zero"));
+    }
+    let initial_attitude = est.initial_attitude_present.then_some(initial_attitude);
     let config = StreamConfig {
-        initial_attitude: from_xyzw(initial_attitude),
+        initial_attitude: initial_attitude.map(from_xyzw),
         gyro_frame,
         integrator,
         max_rate,
         max_gap_s,
         history_s,
         body,
+        estimator: est.estimator,
+        gyro_bias: est.gyro_bias,
+        estimate_bias: est.estimate_bias,
+        rate_sample: est.rate_sample,
     };
     // Validation as a check only: the stored values are kept bit for bit
     // (validating normalises the attitude, which could move its last bits).
-    StreamConfig::validate(&RawStreamConfig {
-        initial_attitude: Some(initial_attitude),
+    let checked = StreamConfig::validate(&RawStreamConfig {
+        initial_attitude,
         gyro_frame: Some(gyro_frame),
         integrator: Some(integrator),
         max_rate: Some(max_rate),
@@ -469,8 +585,19 @@ fn decode_body(key: &str, r: &mut Reader<'_>) -> Result<Record, DecodeError> {
             point: Some(body.point_m.into()),
             point_velocity: Some(body.point_velocity_mps.into()),
         }),
+        estimator: Some(est.estimator),
+        gyro_bias: Some(est.gyro_bias.into()),
+        estimate_bias: Some(est.estimate_bias),
+        rate_sample: Some(est.rate_sample),
     })
     .map_err(|e| invalid("config", e.to_string()))?;
+    if checked.initial_attitude.is_none() != initial_attitude.is_none() {
+        // A gyro stream always has one (validation fills in the identity).
+        return Err(invalid(
+            "config.initial_attitude",
+            "a gyro stream must have one",
+        ));
+    }
 
     let q = from_xyzw(r.xyzw("propagator.q")?);
     let len = r.u8("propagator.len")?;
@@ -495,6 +622,10 @@ fn decode_body(key: &str, r: &mut Reader<'_>) -> Result<Record, DecodeError> {
         ));
     }
     let propagator = PropagatorState { q, knots, len };
+    let estimator = EstimatorState {
+        propagator,
+        filter: decode_filter(r, version)?,
+    };
 
     let mut counters = Counters {
         accepted: r.u64("counters.accepted")?,
@@ -538,7 +669,7 @@ fn decode_body(key: &str, r: &mut Reader<'_>) -> Result<Record, DecodeError> {
             shm_key,
             epoch,
             config,
-            propagator,
+            estimator,
             counters,
             history: Vec::new(),
         },
@@ -556,23 +687,26 @@ mod tests {
             shm_key: 0xdead_beef_0123_4567,
             epoch: 7,
             config: StreamConfig::default(),
-            propagator: PropagatorState {
-                q: from_xyzw([0.0, 0.0, 0.6, 0.8]),
-                knots: [
-                    Knot {
-                        t_ns: 10,
-                        rate: Vec3::new(0.1, -0.2, 0.3),
-                    },
-                    Knot {
-                        t_ns: 20,
-                        rate: Vec3::new(-0.0, 1e-300, 5.0),
-                    },
-                    Knot {
-                        t_ns: 0,
-                        rate: Vec3::zeros(),
-                    },
-                ],
-                len: 2,
+            estimator: EstimatorState {
+                filter: Vec::new(),
+                propagator: PropagatorState {
+                    q: from_xyzw([0.0, 0.0, 0.6, 0.8]),
+                    knots: [
+                        Knot {
+                            t_ns: 10,
+                            rate: Vec3::new(0.1, -0.2, 0.3),
+                        },
+                        Knot {
+                            t_ns: 20,
+                            rate: Vec3::new(-0.0, 1e-300, 5.0),
+                        },
+                        Knot {
+                            t_ns: 0,
+                            rate: Vec3::zeros(),
+                        },
+                    ],
+                    len: 2,
+                },
             },
             counters: Counters {
                 accepted: 2,
@@ -591,6 +725,118 @@ mod tests {
                     body_rate: Vec3::new(-0.0, 1e-300, 5.0),
                 },
             ],
+        }
+    }
+
+    /// A `marg` stream with every v3 field away from its default and a filter
+    /// state holding awkward numbers (a NaN payload, -0, subnormals).
+    fn marg() -> StreamSnapshot {
+        let mut s = sample();
+        s.config = StreamConfig::validate(&RawStreamConfig {
+            estimator: Some(EstimatorKind::Marg),
+            gyro_bias: Some([0.01, -0.02, 1e-300]),
+            estimate_bias: Some(false),
+            rate_sample: Some(RateSample::Instant),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(s.config.initial_attitude, None);
+        s.estimator.filter = vec![
+            1.0,
+            -0.0,
+            f64::from_bits(0x7ff8_0000_dead_beef),
+            5e-324,
+            3.0,
+        ];
+        s
+    }
+
+    /// The same snapshot's record in the version 2 layout (the module docs'
+    /// table without the v3 rows), as the previous build wrote it.
+    fn encode_v2(snap: &StreamSnapshot) -> Vec<u8> {
+        let v3 = encode(snap);
+        let id = 2 + snap.id.len();
+        let config_end = 2 + id + 8 + 8 + 4 * 8 + 2 + 3 * 8 + 7 * 8;
+        let prop_end = config_end + 4 + 24 + 4 * 8 + 1 + 3 * 32;
+        let mut body = Vec::new();
+        body.extend_from_slice(&FORMAT_VERSION_V2.to_le_bytes());
+        body.extend_from_slice(&v3[2..config_end]);
+        body.extend_from_slice(&v3[config_end + 4 + 24..prop_end]);
+        let filter = 4 + 8 * snap.estimator.filter.len();
+        body.extend_from_slice(&v3[prop_end + filter..v3.len() - 4]);
+        seal(body)
+    }
+
+    #[test]
+    fn v3_fields_round_trip_bit_for_bit() {
+        let s = marg();
+        let b = encode(&s);
+        assert_eq!(b.len(), encoded_len(&s));
+        let d = decode("imu-0", &b).unwrap().with_history(rows(&s)).unwrap();
+        assert_eq!(d.config, s.config);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&d.estimator.filter), bits(&s.estimator.filter));
+        assert_eq!(d.estimator.propagator, s.estimator.propagator);
+        assert_eq!(encode(&d), b, "bit-identical re-encoding");
+    }
+
+    #[test]
+    fn version_2_records_read_as_gyro_streams() {
+        let mut s = sample();
+        s.config.initial_attitude = Some(from_xyzw([0.0, 0.6, 0.0, 0.8]));
+        let v2 = encode_v2(&s);
+        assert_eq!(v2.len(), encoded_len(&s) - 28 - 4);
+        let d = decode("imu-0", &v2)
+            .unwrap()
+            .with_history(rows(&s))
+            .unwrap();
+        assert_eq!(d, s, "a v2 record is the gyro stream it was");
+        assert_eq!(d.config.estimator, EstimatorKind::Gyro);
+        assert_eq!(d.config.rate_sample, RateSample::Instant);
+        assert!(!d.config.estimate_bias);
+        assert!(d.estimator.filter.is_empty());
+        // Re-written, it is a v3 record of the same stream.
+        assert_eq!(
+            decode("imu-0", &encode(&d)).unwrap().snapshot,
+            decode("imu-0", &v2).unwrap().snapshot
+        );
+    }
+
+    #[test]
+    fn v3_checks() {
+        let b = encode(&marg());
+        let body = b[..b.len() - 4].to_vec();
+        let config_end = 2 + 2 + 5 + 8 + 8 + 4 * 8 + 2 + 3 * 8 + 7 * 8;
+        for (off, value, field) in [
+            (config_end, 2u8, "config.initial_attitude present"),
+            (config_end + 1, 3, "config.estimator"),
+            (config_end + 2 + 24, 2, "config.estimate_bias"),
+            (config_end + 3 + 24, 2, "config.rate_sample"),
+        ] {
+            let mut v = body.clone();
+            v[off] = value;
+            let e = decode("imu-0", &seal(v)).unwrap_err();
+            assert!(
+                matches!(e, DecodeError::Invalid { field: f, .. } if f == field),
+                "{field}: {e}"
+            );
+        }
+        // An absent attitude on a gyro stream is refused.
+        let mut v = body.clone();
+        v[config_end + 1] = 0;
+        assert!(matches!(
+            decode("imu-0", &seal(v)),
+            Err(DecodeError::Invalid {
+                field: "config.initial_attitude",
+                ..
+            })
+        ));
+        // A filter count beyond the bound or beyond the bytes.
+        let filter_off = config_end + 4 + 24 + 4 * 8 + 1 + 3 * 32;
+        for n in [MAX_FILTER_LEN as u32 + 1, 6, u32::MAX] {
+            let mut v = body.clone();
+            v[filter_off..filter_off + 4].copy_from_slice(&n.to_le_bytes());
+            assert!(decode("imu-0", &seal(v)).is_err(), "filter count {n}");
         }
     }
 

@@ -73,14 +73,7 @@ mod tests {
         let r = f.flush(&e).unwrap();
         assert_eq!((r.written.streams, r.written.deleted), (2, 0));
 
-        e.ingest(
-            "a",
-            &[Sample {
-                t_ns: 5,
-                gyro: [0.0, 0.0, 1.0],
-            }],
-        )
-        .unwrap();
+        e.ingest("a", &[Sample::gyro(5, [0.0, 0.0, 1.0])]).unwrap();
         e.delete("b").unwrap();
         store.fail_next_write.store(true, Ordering::SeqCst);
         assert!(f.flush(&e).is_err());
@@ -101,10 +94,7 @@ mod tests {
         // A failed incremental write: its rows are retried with the next.
         let more = |from: u64| -> Vec<Sample> {
             (from..from + 3)
-                .map(|k| Sample {
-                    t_ns: 10 + k,
-                    gyro: [0.1, 0.0, 0.2],
-                })
+                .map(|k| Sample::gyro(10 + k, [0.1, 0.0, 0.2]))
                 .collect()
         };
         e.ingest("a", &more(0)).unwrap();

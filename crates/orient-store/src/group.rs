@@ -295,14 +295,7 @@ mod tests {
     fn requests_after_stop_are_refused_and_callbacks_still_called() {
         let (_dir, store, e) = setup();
         let mut gc = GroupCommitter::spawn(store, e.clone()).unwrap();
-        e.ingest(
-            "a",
-            &[Sample {
-                t_ns: 1,
-                gyro: [0.0; 3],
-            }],
-        )
-        .unwrap();
+        e.ingest("a", &[Sample::gyro(1, [0.0; 3])]).unwrap();
         gc.commit("a").unwrap();
         gc.stop();
         assert!(matches!(gc.commit("a"), Err(StoreError::Stopped)));

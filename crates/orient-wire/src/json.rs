@@ -49,6 +49,30 @@ pub enum Integrator {
     Coning,
 }
 
+/// Which sensors a stream fuses (CONTRACT.md, "Estimation").
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Estimator {
+    /// `"gyro"` (default): the gyro alone, the v1 propagation.
+    #[default]
+    Gyro,
+    /// `"imu"`: gyro + accelerometer (inclination corrected, heading integrated).
+    Imu,
+    /// `"marg"`: gyro + accelerometer + magnetometer (the whole attitude).
+    Marg,
+}
+
+/// What one gyro sample is (CONTRACT.md, `rate_sample`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RateSample {
+    /// `"instant"`: the rate at the instant `t_k` (the v1 semantics).
+    #[default]
+    Instant,
+    /// `"mean"`: the mean rate over `(t_{k-1}, t_k]`.
+    Mean,
+}
+
 /// Body of `PUT /v1/streams/{id}`: every field optional, a missing one takes the
 /// daemon's default. Unknown fields are rejected.
 ///
@@ -78,6 +102,18 @@ pub struct StreamConfigRequest {
     /// The rigid body's parameters; missing members take their defaults.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub body: Option<BodyPatch>,
+    /// Which sensors are fused: `"gyro"` (default), `"imu"` or `"marg"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimator: Option<Estimator>,
+    /// rad/s, subtracted from every rate (the start value when estimated).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro_bias: Option<Vec3>,
+    /// Whether the bias is estimated (default: false for gyro, true for imu/marg).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimate_bias: Option<bool>,
+    /// `"instant"` (default for gyro) or `"mean"` (default for imu/marg).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_sample: Option<RateSample>,
 }
 
 impl StreamConfigRequest {
@@ -91,6 +127,9 @@ impl StreamConfigRequest {
         finite_opt(self.history_s, "history_s")?;
         if let Some(b) = &self.body {
             b.all_finite_with_prefix(BodyFieldNames::NESTED)?;
+        }
+        if let Some(b) = &self.gyro_bias {
+            finite_slice(b, "gyro_bias")?;
         }
         Ok(())
     }
@@ -174,8 +213,10 @@ fn finite_slice(v: &[f64], field: &'static str) -> Result<(), NonFinite> {
 /// description's `config` back as a `PUT` body.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StreamConfig {
-    /// Initial attitude `[x, y, z, w]`, as normalised by the daemon.
-    pub initial_attitude: Quat,
+    /// Initial attitude `[x, y, z, w]`, as normalised by the daemon; `null` for
+    /// an `imu`/`marg` stream given none (it starts from its first
+    /// accelerometer/magnetometer sample).
+    pub initial_attitude: Option<Quat>,
     /// Frame of the gyro rates.
     pub gyro_frame: GyroFrame,
     /// Integration scheme.
@@ -188,6 +229,18 @@ pub struct StreamConfig {
     pub history_s: f64,
     /// The rigid body.
     pub body: Body,
+    /// Which sensors are fused (absent from a v1 daemon's answer: gyro).
+    #[serde(default)]
+    pub estimator: Estimator,
+    /// rad/s, the configured bias (the start value when estimated).
+    #[serde(default)]
+    pub gyro_bias: Vec3,
+    /// Whether the bias is estimated.
+    #[serde(default)]
+    pub estimate_bias: bool,
+    /// What a gyro sample is.
+    #[serde(default)]
+    pub rate_sample: RateSample,
 }
 
 /// A rigid body's parameters, complete.
@@ -243,33 +296,66 @@ pub struct StreamList {
 // Samples
 // ---------------------------------------------------------------------------
 
-/// One gyro sample: `{"t_ns": 1000000, "gyro": [wx, wy, wz]}`.
+/// One sample: `{"t_ns": 1000000, "gyro": [wx, wy, wz], "acc": [..], "mag": [..]}`
+/// (`acc` and `mag` optional).
 ///
-/// `gyro` must have exactly 3 numbers (anything else fails to parse: 400).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// Read only from a JSON object (see [`crate::strict`]): `gyro`, `acc` and `mag`
+/// must have exactly 3 numbers, unknown and repeated members are errors (400);
+/// `"acc": null` is the same as no `acc`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SampleJson {
     /// ns, strictly increasing per stream.
     pub t_ns: u64,
     /// rad/s, `[x, y, z]` in the stream's gyro frame.
     pub gyro: Vec3,
+    /// m/s², `[x, y, z]` in body coordinates (specific force), when the sample has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub acc: Option<Vec3>,
+    /// `[x, y, z]` in body coordinates, any unit (the same for the whole stream),
+    /// when the sample has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mag: Option<Vec3>,
+}
+
+impl SampleJson {
+    /// A gyro-only sample.
+    pub fn gyro(t_ns: u64, gyro: Vec3) -> Self {
+        Self {
+            t_ns,
+            gyro,
+            acc: None,
+            mag: None,
+        }
+    }
+
+    /// The first non-finite member, as `("gyro" | "acc" | "mag", axis)`.
+    pub fn non_finite(&self) -> Option<(&'static str, usize)> {
+        [
+            ("gyro", Some(&self.gyro)),
+            ("acc", self.acc.as_ref()),
+            ("mag", self.mag.as_ref()),
+        ]
+        .into_iter()
+        .find_map(|(name, v)| Some((name, v?.iter().position(|x| !x.is_finite())?)))
+    }
 }
 
 impl From<Sample> for SampleJson {
     fn from((t_ns, gyro): Sample) -> Self {
-        Self { t_ns, gyro }
+        Self::gyro(t_ns, gyro)
     }
 }
 
 impl From<SampleJson> for Sample {
+    /// The gyro part (`acc` and `mag` are dropped).
     fn from(s: SampleJson) -> Self {
         (s.t_ns, s.gyro)
     }
 }
 
 /// Body of `POST /v1/streams/{id}/samples` as JSON: `{"samples": [...]}`.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// Read only from a JSON object (see [`crate::strict`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct SamplesRequest {
     /// The batch, in order; atomic.
     pub samples: Vec<SampleJson>,
@@ -279,40 +365,31 @@ impl SamplesRequest {
     /// Checks every rate for NaN and infinities; the error names the first offending
     /// sample index and component.
     pub fn all_finite(&self) -> Result<(), NonFinite> {
-        for (index, s) in self.samples.iter().enumerate() {
-            if let Some(axis) = s.gyro.iter().position(|v| !v.is_finite()) {
-                return Err(NonFinite::in_sample(
-                    index,
-                    ["gyro[0]", "gyro[1]", "gyro[2]"][axis],
-                ));
-            }
-        }
-        Ok(())
+        samples::check_json_finite(&self.samples)
     }
 
-    /// The samples as plain `(t_ns, gyro)` pairs.
+    /// The samples as plain `(t_ns, gyro)` pairs (`acc` and `mag` dropped).
     pub fn to_samples(&self) -> Vec<Sample> {
         self.samples.iter().map(|&s| s.into()).collect()
     }
 
-    /// The same batch as protobuf columns.
+    /// The same batch as protobuf columns (with `acc` and `mag`).
     pub fn to_pb(&self) -> pb::SampleBatch {
-        samples::samples_to_pb(&self.to_samples())
+        samples::json_to_pb(&self.samples)
     }
 
-    /// Reads a protobuf batch; fails if its columns do not have matching lengths.
+    /// Reads a protobuf batch (with `acc` and `mag`); fails if its columns do
+    /// not have matching lengths.
     pub fn from_pb(batch: &pb::SampleBatch) -> Result<Self, ShapeError> {
         Ok(Self {
-            samples: samples::samples_iter(batch)?
-                .map(SampleJson::from)
-                .collect(),
+            samples: samples::json_from_pb(batch)?,
         })
     }
 }
 
-/// One stream's batch inside a [`MultiSamplesRequest`].
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// One stream's batch inside a [`MultiSamplesRequest`]. Read only from a JSON
+/// object (see [`crate::strict`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct StreamSamples {
     /// The stream id.
     pub stream: String,
@@ -324,7 +401,7 @@ impl StreamSamples {
     /// Reads one protobuf stream batch (an absent `batch` is an empty one).
     pub fn from_pb(batch: &pb::StreamBatch) -> Result<Self, ShapeError> {
         let samples = match &batch.batch {
-            Some(b) => samples::samples_iter(b)?.map(SampleJson::from).collect(),
+            Some(b) => samples::json_from_pb(b)?,
             None => Vec::new(),
         };
         Ok(Self {
@@ -335,17 +412,16 @@ impl StreamSamples {
 
     /// The same batch as a protobuf message.
     pub fn to_pb(&self) -> pb::StreamBatch {
-        let plain: Vec<Sample> = self.samples.iter().map(|&s| s.into()).collect();
         pb::StreamBatch {
             stream: self.stream.clone(),
-            batch: Some(samples::samples_to_pb(&plain)),
+            batch: Some(samples::json_to_pb(&self.samples)),
         }
     }
 }
 
 /// Body of `POST /v1/samples` as JSON: `{"batches": [{"stream", "samples"}, ...]}`.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// Read only from a JSON object (see [`crate::strict`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct MultiSamplesRequest {
     /// The per-stream batches, in the order their results are reported.
     pub batches: Vec<StreamSamples>,
@@ -484,10 +560,64 @@ pub struct AttitudeDoc {
     pub matrix: Mat3,
     /// Euler angles of `R`.
     pub euler: Euler,
-    /// rad/s, body coordinates.
+    /// rad/s, body coordinates, bias-corrected.
     pub angular_velocity: Vec3,
     /// Samples accepted since the stream was created or last replaced.
     pub samples: u64,
+    /// rad/s: the current bias estimate, or the configured value; `null` at a
+    /// past time (and from a v1 daemon).
+    #[serde(default)]
+    pub gyro_bias: Option<Vec3>,
+    /// rad/s: the largest standard deviation of the bias estimate over the
+    /// three axes; `null` when the bias is not estimated, and at a past time.
+    #[serde(default)]
+    pub gyro_bias_sigma: Option<f64>,
+    /// Rest detected at the newest sample; `null` at a past time.
+    #[serde(default)]
+    pub rest: Option<bool>,
+    /// `marg`: a magnetic disturbance detected now (otherwise false); `null`
+    /// at a past time.
+    #[serde(default)]
+    pub mag_disturbed: Option<bool>,
+    /// rad², 9 numbers row-major: the covariance of the attitude error as a
+    /// rotation vector about the world axes (the layout of ROS
+    /// `sensor_msgs/Imu`); `null` where no uncertainty is kept, and at a past time.
+    #[serde(default)]
+    pub orientation_covariance: Option<[f64; 9]>,
+}
+
+/// One entry of a history listing: what `?t_ns=T` answers at that sample
+/// time, attitude and rate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HistorySample {
+    /// ns: the sample's time.
+    pub t_ns: u64,
+    /// `[x, y, z, w]`, unit, body → world.
+    pub quaternion: Quat,
+    /// rad/s, body coordinates, bias-corrected.
+    pub angular_velocity: Vec3,
+}
+
+/// Response of `GET /v1/streams/{id}/history`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct HistoryDoc {
+    /// Kept entries between the bounds, oldest first (at most 100,000).
+    pub samples: Vec<HistorySample>,
+    /// When more entries remain: the `from_t_ns` (inclusive) that continues
+    /// the listing; `null` when this answer ends it.
+    pub next_t_ns: Option<u64>,
+}
+
+/// Query of `GET /v1/streams/{id}/history`: both bounds inclusive, each optional.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HistoryQuery {
+    /// ns: the oldest time listed (absent: from the oldest kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from_t_ns: Option<u64>,
+    /// ns: the newest time listed (absent: to the newest).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub to_t_ns: Option<u64>,
 }
 
 fn fixed<const N: usize>(field: &'static str, v: &[f64]) -> Result<[f64; N], ShapeError> {
@@ -509,7 +639,26 @@ impl From<&AttitudeDoc> for pb::Attitude {
             yaw: a.euler.yaw,
             angular_velocity: a.angular_velocity.to_vec(),
             samples: a.samples,
+            gyro_bias: a.gyro_bias.map_or_else(Vec::new, |b| b.to_vec()),
+            gyro_bias_sigma: a.gyro_bias_sigma,
+            rest: a.rest,
+            mag_disturbed: a.mag_disturbed,
+            orientation_covariance: a
+                .orientation_covariance
+                .map_or_else(Vec::new, |c| c.to_vec()),
         }
+    }
+}
+
+/// An optional fixed-size field: empty is absent, otherwise exactly `N` values.
+fn fixed_opt<const N: usize>(
+    field: &'static str,
+    v: &[f64],
+) -> Result<Option<[f64; N]>, ShapeError> {
+    if v.is_empty() {
+        Ok(None)
+    } else {
+        fixed(field, v).map(Some)
     }
 }
 
@@ -529,6 +678,11 @@ impl TryFrom<&pb::Attitude> for AttitudeDoc {
             },
             angular_velocity: fixed("angular_velocity", &a.angular_velocity)?,
             samples: a.samples,
+            gyro_bias: fixed_opt("gyro_bias", &a.gyro_bias)?,
+            gyro_bias_sigma: a.gyro_bias_sigma,
+            rest: a.rest,
+            mag_disturbed: a.mag_disturbed,
+            orientation_covariance: fixed_opt("orientation_covariance", &a.orientation_covariance)?,
         })
     }
 }

@@ -12,7 +12,9 @@
 //! - [`pb`]: prost messages generated at build time from `proto/orient.proto`
 //!   (the single source of truth for protobuf bodies; see `build.rs`).
 //! - [`samples`]: conversions between the packed protobuf columns and plain
-//!   `(t_ns, gyro)` samples, and the shape and finiteness checks that go with them.
+//!   samples, and the shape and finiteness checks that go with them.
+//! - [`strict`]: the one reader of the JSON sample bodies (objects only, one pass),
+//!   used by the daemon and the clients alike.
 //! - `shm` (feature `shm`): the `#[repr(C)]` iceoryx2 payloads of `proto/shm.md`
 //!   and their service names.
 //!
@@ -23,6 +25,7 @@ pub mod json;
 pub mod samples;
 #[cfg(feature = "shm")]
 pub mod shm;
+pub mod strict;
 
 /// Protobuf messages of package `orientd.v1`, generated from `proto/orient.proto`.
 ///

@@ -1,10 +1,12 @@
-//! Conversions between the packed protobuf sample columns and plain `(t_ns, gyro)`
-//! samples, with the shape and finiteness checks that need nothing but the bytes.
+//! Conversions between the packed protobuf sample columns and plain samples
+//! (`(t_ns, gyro)` pairs, or [`SampleJson`] with `acc` and `mag`), with the
+//! shape and finiteness checks that need nothing but the bytes.
 
 use std::fmt;
 
 use thiserror::Error;
 
+use crate::json::SampleJson;
 use crate::{Vec3, pb};
 
 /// One gyro sample as plain data: `(t_ns, [wx, wy, wz])`, ns and rad/s.
@@ -24,6 +26,35 @@ pub enum ShapeError {
         t_ns: usize,
         /// Number of `gyro` values in the batch.
         gyro: usize,
+    },
+    /// An optional per-sample column (`acc`, `mag`) does not match its index
+    /// column: with no index, 0 or 3 values per sample; with one, 3 values per
+    /// listed sample.
+    #[error("{field} has {values} values but {expected} are needed ({rule})")]
+    ColumnLength {
+        /// `"acc"` or `"mag"`.
+        field: &'static str,
+        /// Values found.
+        values: usize,
+        /// Values required.
+        expected: usize,
+        /// The rule that applied, in words.
+        rule: &'static str,
+    },
+    /// An index column (`acc_index`, `mag_index`) is not strictly increasing
+    /// or names a sample past the batch's end.
+    #[error(
+        "{field}[{position}] = {value} must be greater than the previous entry and less than the {len} samples"
+    )]
+    BadIndex {
+        /// `"acc_index"` or `"mag_index"`.
+        field: &'static str,
+        /// Position in the index column.
+        position: usize,
+        /// The entry.
+        value: u32,
+        /// Samples in the batch.
+        len: usize,
     },
     /// A fixed-size repeated field (e.g. `Attitude.quaternion`) has the wrong length.
     #[error("{field} has {found} values, expected {expected}")]
@@ -98,6 +129,134 @@ pub fn check_samples_finite(samples: &[Sample]) -> Result<(), NonFinite> {
     Ok(())
 }
 
+/// Checks samples with `acc`/`mag` for NaN and infinities; the error names the
+/// first offending sample and member component (e.g. `"acc[2]"`).
+pub fn check_json_finite(samples: &[SampleJson]) -> Result<(), NonFinite> {
+    const NAMES: [(&str, [&str; 3]); 3] = [
+        ("gyro", GYRO_FIELDS),
+        ("acc", ["acc[0]", "acc[1]", "acc[2]"]),
+        ("mag", ["mag[0]", "mag[1]", "mag[2]"]),
+    ];
+    for (index, s) in samples.iter().enumerate() {
+        if let Some((member, axis)) = s.non_finite() {
+            let names = NAMES
+                .iter()
+                .find(|(m, _)| *m == member)
+                .map_or(GYRO_FIELDS, |n| n.1);
+            return Err(NonFinite::in_sample(index, names[axis]));
+        }
+    }
+    Ok(())
+}
+
+/// Which samples of a batch an optional column (`acc`, `mag`) covers.
+enum Coverage<'a> {
+    None,
+    All,
+    Listed(&'a [u32]),
+}
+
+/// Checks one optional column against its index column and the batch length.
+fn coverage<'a>(
+    field: &'static str,
+    index_field: &'static str,
+    values: &[f64],
+    index: &'a [u32],
+    len: usize,
+) -> Result<Coverage<'a>, ShapeError> {
+    if index.is_empty() {
+        return match values.len() {
+            0 => Ok(Coverage::None),
+            n if Some(n) == len.checked_mul(3) => Ok(Coverage::All),
+            n => Err(ShapeError::ColumnLength {
+                field,
+                values: n,
+                expected: 3 * len,
+                rule: "no index: none, or 3 per sample",
+            }),
+        };
+    }
+    let mut prev: Option<u32> = None;
+    for (position, &value) in index.iter().enumerate() {
+        if prev.is_some_and(|p| value <= p) || value as usize >= len {
+            return Err(ShapeError::BadIndex {
+                field: index_field,
+                position,
+                value,
+                len,
+            });
+        }
+        prev = Some(value);
+    }
+    if Some(values.len()) == index.len().checked_mul(3) {
+        Ok(Coverage::Listed(index))
+    } else {
+        Err(ShapeError::ColumnLength {
+            field,
+            values: values.len(),
+            expected: 3 * index.len(),
+            rule: "3 per listed sample",
+        })
+    }
+}
+
+/// Spreads a checked optional column over the samples.
+fn spread(
+    out: &mut [SampleJson],
+    values: &[f64],
+    cov: &Coverage<'_>,
+    slot: fn(&mut SampleJson) -> &mut Option<Vec3>,
+) {
+    let chunks = values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]);
+    match cov {
+        Coverage::None => {}
+        Coverage::All => out
+            .iter_mut()
+            .zip(chunks)
+            .for_each(|(s, v)| *slot(s) = Some(v)),
+        Coverage::Listed(idx) => idx
+            .iter()
+            .zip(chunks)
+            .for_each(|(&i, v)| *slot(&mut out[i as usize]) = Some(v)),
+    }
+}
+
+/// Reads a protobuf batch's samples with their `acc` and `mag`, after checking
+/// every column's shape (`ShapeError`: 400). Does not check finiteness or ordering.
+pub fn json_from_pb(batch: &pb::SampleBatch) -> Result<Vec<SampleJson>, ShapeError> {
+    let len = batch.t_ns.len();
+    let acc = coverage("acc", "acc_index", &batch.acc, &batch.acc_index, len)?;
+    let mag = coverage("mag", "mag_index", &batch.mag, &batch.mag_index, len)?;
+    let mut out: Vec<SampleJson> = samples_iter(batch)?
+        .map(|(t, g)| SampleJson::gyro(t, g))
+        .collect();
+    spread(&mut out, &batch.acc, &acc, |s| &mut s.acc);
+    spread(&mut out, &batch.mag, &mag, |s| &mut s.mag);
+    Ok(out)
+}
+
+/// Packs samples with optional `acc`/`mag` into the protobuf columns: a column
+/// every sample has is written without an index, a partial one with its index.
+pub fn json_to_pb(samples: &[SampleJson]) -> pb::SampleBatch {
+    let mut b = samples_to_pb(&samples.iter().map(|s| (s.t_ns, s.gyro)).collect::<Vec<_>>());
+    let column = |get: fn(&SampleJson) -> Option<Vec3>| {
+        let (mut values, mut index) = (Vec::new(), Vec::new());
+        for (i, s) in samples.iter().enumerate() {
+            if let Some(v) = get(s) {
+                values.extend_from_slice(&v);
+                index.push(i as u32);
+            }
+        }
+        if index.len() == samples.len() {
+            index.clear();
+        }
+        (values, index)
+    };
+    (b.acc, b.acc_index) = column(|s| s.acc);
+    (b.mag, b.mag_index) = column(|s| s.mag);
+    b
+}
+
 fn check_shape(batch: &pb::SampleBatch) -> Result<(), ShapeError> {
     // `checked_mul` guards the (theoretical) overflow on 32-bit targets.
     if batch.t_ns.len().checked_mul(3) == Some(batch.gyro.len()) {
@@ -137,7 +296,11 @@ pub fn samples_to_pb(samples: &[Sample]) -> pb::SampleBatch {
         t_ns.push(t);
         gyro.extend_from_slice(&g);
     }
-    pb::SampleBatch { t_ns, gyro }
+    pb::SampleBatch {
+        t_ns,
+        gyro,
+        ..Default::default()
+    }
 }
 
 impl pb::SampleBatch {

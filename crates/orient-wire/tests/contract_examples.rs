@@ -10,8 +10,8 @@ mod common;
 
 use common::round_trip;
 use orient_wire::json::{
-    AttitudeDoc, ForcesDoc, GyroFrame, IngestResponse, Integrator, MultiSamplesRequest, Problem,
-    SamplesRequest, StreamConfig, StreamConfigRequest,
+    AttitudeDoc, Estimator, ForcesDoc, GyroFrame, IngestResponse, Integrator, MultiSamplesRequest,
+    Problem, RateSample, SamplesRequest, StreamConfig, StreamConfigRequest,
 };
 
 /// One example: its text exactly as in CONTRACT.md and the edits that make it JSON.
@@ -49,6 +49,25 @@ const PUT_STREAM: Example = Example {
   "body": { "mass": 1.0, "point": [0,0,0], "point_velocity": [0,0,0] } }"#,
     substitutions: &[],
 };
+
+/// The v1.1 fields of the `PUT` body ("Estimation").
+const PUT_ESTIMATION: Example = Example {
+    verbatim: r#"{ "estimator": "gyro",            // "gyro" (default) | "imu" | "marg"
+  "gyro_bias": [0, 0, 0],         // rad/s, subtracted from every rate; the start value when estimated
+  "estimate_bias": false,         // default: false for "gyro", true for "imu" and "marg"
+  "rate_sample": "instant" }      // "instant" (default for "gyro") | "mean" (default for "imu", "marg")"#,
+    substitutions: &[],
+};
+
+/// The `PUT` example with the v1.1 fields: a complete configuration, as a
+/// stream's description echoes it.
+fn put_stream_v11() -> String {
+    let v1 = PUT_STREAM.concrete();
+    let est = PUT_ESTIMATION.concrete();
+    let v1 = v1.trim_end().strip_suffix('}').expect("an object");
+    let est = est.trim_start().strip_prefix('{').expect("an object");
+    format!("{v1},{est}")
+}
 
 const SAMPLES: Example = Example {
     verbatim: r#"{"samples": [{"t_ns": 1000000, "gyro": [wx, wy, wz]}, ...]}"#,
@@ -98,8 +117,9 @@ const PROBLEM: Example = Example {
     substitutions: &[],
 };
 
-const ALL: [(&str, &Example); 7] = [
+const ALL: [(&str, &Example); 8] = [
     ("PUT /v1/streams/{id}", &PUT_STREAM),
+    ("PUT /v1/streams/{id}, estimation", &PUT_ESTIMATION),
     ("samples", &SAMPLES),
     ("ingest 200", &INGEST_OK),
     ("POST /v1/samples", &MULTI_SAMPLES),
@@ -150,9 +170,22 @@ fn put_stream_example() {
     assert_eq!(body.mass, Some(1.0));
     assert_eq!(body.point, Some([0.0; 3]));
     assert_eq!(body.point_velocity, Some([0.0; 3]));
-    // Complete, so it is also a valid echoed config.
-    let full: StreamConfig = round_trip(&PUT_STREAM.concrete());
+    // With the v1.1 fields it is complete, so it is also a valid echoed config.
+    let full: StreamConfig = round_trip(&put_stream_v11());
     assert_eq!(full.body.mass, 1.0);
+    assert_eq!(full.estimator, Estimator::Gyro);
+    // A v1 daemon's echo (no v1.1 fields) still reads, as a gyro stream.
+    let v1: StreamConfig = serde_json::from_str(&PUT_STREAM.concrete()).expect("reads");
+    assert_eq!(v1, full);
+}
+
+#[test]
+fn put_estimation_example() {
+    let req: StreamConfigRequest = round_trip(&PUT_ESTIMATION.concrete());
+    assert_eq!(req.estimator, Some(Estimator::Gyro));
+    assert_eq!(req.gyro_bias, Some([0.0; 3]));
+    assert_eq!(req.estimate_bias, Some(false));
+    assert_eq!(req.rate_sample, Some(RateSample::Instant));
 }
 
 #[test]
@@ -182,7 +215,18 @@ fn multi_samples_example() {
 
 #[test]
 fn attitude_example() {
-    let doc: AttitudeDoc = round_trip(&ATTITUDE.concrete());
+    // v1.1 adds five members to every attitude document.
+    let v11 = ATTITUDE.concrete().replace(
+        r#""samples": 0 }"#,
+        r#""samples": 0, "gyro_bias": [0,0,0], "gyro_bias_sigma": null, "rest": false,
+  "mag_disturbed": false, "orientation_covariance": null }"#,
+    );
+    let doc: AttitudeDoc = round_trip(&v11);
+    assert_eq!(doc.gyro_bias, Some([0.0; 3]));
+    assert_eq!(doc.rest, Some(false));
+    // The v1 document still reads (a client of an older daemon).
+    let v1: AttitudeDoc = serde_json::from_str(&ATTITUDE.concrete()).expect("reads");
+    assert_eq!((v1.gyro_bias, v1.rest), (None, None));
     assert_eq!(doc.t_ns, Some(0));
     assert_eq!(doc.quaternion, [0.0, 0.0, 0.0, 1.0]);
     assert_eq!(doc.matrix[1], [0.0, 1.0, 0.0]);

@@ -37,7 +37,10 @@ fn unknown_fields_are_rejected_in_every_request() {
     assert!(err.contains("unknown field `mas`"), "{err}");
     parse_err::<BodyPatch>(r#"{"mass": 1, "velocity": [0,0,0]}"#);
     parse_err::<SamplesRequest>(r#"{"samples": [], "stream": "x"}"#);
-    parse_err::<SamplesRequest>(r#"{"samples": [{"t_ns": 1, "gyro": [0,0,0], "acc": [0,0,9.8]}]}"#);
+    // (`acc` and `mag` are v1.1 members; a misspelt one is still refused.)
+    parse_err::<SamplesRequest>(
+        r#"{"samples": [{"t_ns": 1, "gyro": [0,0,0], "accel": [0,0,9.8]}]}"#,
+    );
     parse_err::<orient_wire::json::MultiSamplesRequest>(
         r#"{"batches": [{"stream": "a", "samples": [], "extra": 1}]}"#,
     );
@@ -138,10 +141,14 @@ fn all_finite_names_the_offending_value() {
             SampleJson {
                 t_ns: 1,
                 gyro: [0.0; 3],
+                acc: None,
+                mag: None,
             },
             SampleJson {
                 t_ns: 2,
                 gyro: [0.0, 0.0, f64::INFINITY],
+                acc: None,
+                mag: None,
             },
         ],
     };
@@ -173,7 +180,7 @@ fn sample_description() -> StreamDescription {
     StreamDescription {
         id: "imu.1".into(),
         config: StreamConfig {
-            initial_attitude: [0.0, 0.0, 0.0, 1.0],
+            initial_attitude: Some([0.0, 0.0, 0.0, 1.0]),
             gyro_frame: GyroFrame::World,
             integrator: Integrator::Exp,
             max_rate: 50.0,
@@ -184,6 +191,10 @@ fn sample_description() -> StreamDescription {
                 point: [1.0, 0.0, 0.0],
                 point_velocity: [0.0; 3],
             },
+            estimator: Default::default(),
+            gyro_bias: [0.0; 3],
+            estimate_bias: false,
+            rate_sample: Default::default(),
         },
         shm_key: u64::MAX - 1,
         counters: Counters {
@@ -210,7 +221,11 @@ fn stream_description_shape() {
             "max_rate": 50.0,
             "max_gap_s": 0.5,
             "history_s": 10.0,
-            "body": {"mass": 2.0, "point": [1.0, 0.0, 0.0], "point_velocity": [0.0, 0.0, 0.0]}
+            "body": {"mass": 2.0, "point": [1.0, 0.0, 0.0], "point_velocity": [0.0, 0.0, 0.0]},
+            "estimator": "gyro",
+            "gyro_bias": [0.0, 0.0, 0.0],
+            "estimate_bias": false,
+            "rate_sample": "instant"
         },
         "shm_key": 18446744073709551614u64,
         "counters": {"accepted": 10, "rejected": {"non_finite": 2, "over_max_rate": 1}, "gaps": 1, "samples": 7}
@@ -241,10 +256,17 @@ fn attitude_t_ns_is_null_before_the_first_sample() {
         },
         angular_velocity: [0.0; 3],
         samples: 0,
+        gyro_bias: None,
+        gyro_bias_sigma: None,
+        rest: None,
+        mag_disturbed: None,
+        orientation_covariance: None,
     };
     let v = serde_json::to_value(doc).expect("writes");
     assert_eq!(v["t_ns"], Value::Null);
-    assert_eq!(v.as_object().map(|o| o.len()), Some(6));
+    // The v1 members and the five of v1.1 (written as null, never left out).
+    assert_eq!(v.as_object().map(|o| o.len()), Some(11));
+    assert_eq!(v["orientation_covariance"], Value::Null);
     let back: AttitudeDoc = serde_json::from_value(v).expect("reads");
     assert_eq!(back, doc);
 }

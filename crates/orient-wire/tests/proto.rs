@@ -16,6 +16,7 @@ fn batch3() -> pb::SampleBatch {
     pb::SampleBatch {
         t_ns: vec![10, 20, 30],
         gyro: vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0],
+        ..Default::default()
     }
 }
 
@@ -47,6 +48,7 @@ fn columns_are_packed_on_the_wire() {
     let bytes = pb::SampleBatch {
         t_ns: vec![1, 2],
         gyro: vec![0.0],
+        ..Default::default()
     }
     .encode_to_vec();
     assert_eq!(bytes, [0x0a, 2, 1, 2, 0x12, 8, 0, 0, 0, 0, 0, 0, 0, 0]);
@@ -66,6 +68,7 @@ fn mismatched_columns_are_a_shape_error() {
         let batch = pb::SampleBatch {
             t_ns: (0..t_ns as u64).collect(),
             gyro: vec![0.0; gyro],
+            ..Default::default()
         };
         let expected = ShapeError::GyroLength { t_ns, gyro };
         assert_eq!(samples_from_pb(&batch), Err(expected.clone()));
@@ -103,10 +106,14 @@ fn json_and_protobuf_requests_convert_both_ways() {
             SampleJson {
                 t_ns: 1,
                 gyro: [0.1, 0.2, 0.3],
+                acc: None,
+                mag: None,
             },
             SampleJson {
                 t_ns: 2,
                 gyro: [0.0; 3],
+                acc: None,
+                mag: None,
             },
         ],
     };
@@ -142,6 +149,7 @@ fn json_and_protobuf_requests_convert_both_ways() {
                 batch: Some(pb::SampleBatch {
                     t_ns: vec![1],
                     gyro: vec![],
+                    ..Default::default()
                 }),
             },
         ],
@@ -169,6 +177,11 @@ fn attitude_converts_both_ways() {
         },
         angular_velocity: [0.0, 0.0, 1.0],
         samples: 9,
+        gyro_bias: Some([0.01, -0.02, 0.03]),
+        gyro_bias_sigma: Some(1e-3),
+        rest: Some(true),
+        mag_disturbed: Some(false),
+        orientation_covariance: Some([1e-4, 0.0, 0.0, 0.0, 1e-4, 0.0, 0.0, 0.0, 4e-4]),
     };
     let msg = pb::Attitude::from(&doc);
     assert_eq!(
@@ -218,6 +231,10 @@ const SCHEMA: [(&str, &[FieldSpec]); 4] = [
         &[
             ("t_ns", 1, Type::Uint64, Label::Repeated),
             ("gyro", 2, Type::Double, Label::Repeated),
+            ("acc", 3, Type::Double, Label::Repeated),
+            ("acc_index", 4, Type::Uint32, Label::Repeated),
+            ("mag", 5, Type::Double, Label::Repeated),
+            ("mag_index", 6, Type::Uint32, Label::Repeated),
         ],
     ),
     (
@@ -242,6 +259,11 @@ const SCHEMA: [(&str, &[FieldSpec]); 4] = [
             ("yaw", 6, Type::Double, Label::Optional),
             ("angular_velocity", 7, Type::Double, Label::Repeated),
             ("samples", 8, Type::Uint64, Label::Optional),
+            ("gyro_bias", 9, Type::Double, Label::Repeated),
+            ("gyro_bias_sigma", 10, Type::Double, Label::Optional),
+            ("rest", 11, Type::Bool, Label::Optional),
+            ("mag_disturbed", 12, Type::Bool, Label::Optional),
+            ("orientation_covariance", 13, Type::Double, Label::Repeated),
         ],
     ),
 ];
@@ -285,7 +307,8 @@ fn proto_schema_has_not_drifted() {
         }
     }
 
-    // `Attitude.t_ns` has explicit presence (proto3 `optional`), the rest do not.
+    // `Attitude.t_ns` and the v1.1 scalars have explicit presence (proto3
+    // `optional`), the rest do not.
     let attitude = file
         .message_type
         .iter()
@@ -300,4 +323,78 @@ fn proto_schema_has_not_drifted() {
         .expect("StreamBatch")
         .field[1];
     assert_eq!(batch.type_name(), ".orientd.v1.SampleBatch");
+}
+
+/// v1.1: `acc`/`mag` columns, whole (no index) or partial (with an index),
+/// round-trip through bytes; bad lengths and indexes are shape errors.
+#[test]
+fn acc_and_mag_columns_round_trip_and_are_checked() {
+    use orient_wire::samples::{json_from_pb, json_to_pb};
+    let mut s: Vec<SampleJson> = (0..4)
+        .map(|k| SampleJson::gyro(10 * (k + 1), [k as f64, 0.0, 0.0]))
+        .collect();
+    for x in &mut s {
+        x.acc = Some([0.0, 0.0, 9.81]);
+    }
+    s[1].mag = Some([20.0, 0.0, -40.0]);
+    s[3].mag = Some([21.0, 1.0, -41.0]);
+    let pb = json_to_pb(&s);
+    assert!(pb.acc_index.is_empty(), "every sample has acc: no index");
+    assert_eq!(pb.acc.len(), 12);
+    assert_eq!(pb.mag_index, [1, 3]);
+    let bytes = pb.encode_to_vec();
+    let back = pb::SampleBatch::decode(bytes.as_slice()).expect("decodes");
+    assert_eq!(json_from_pb(&back), Ok(s.clone()));
+    assert_eq!(
+        SamplesRequest::from_pb(&back).map(|r| r.samples),
+        Ok(s.clone())
+    );
+    // A v1 batch (gyro only) reads as gyro-only samples.
+    let v1 = pb::SampleBatch {
+        t_ns: vec![1],
+        gyro: vec![0.0; 3],
+        ..Default::default()
+    };
+    assert_eq!(json_from_pb(&v1), Ok(vec![SampleJson::gyro(1, [0.0; 3])]));
+
+    let bad = |edit: fn(&mut pb::SampleBatch)| {
+        let mut b = pb.clone();
+        edit(&mut b);
+        json_from_pb(&b).expect_err("a shape error")
+    };
+    assert!(matches!(
+        bad(|b| b.acc.truncate(11)),
+        ShapeError::ColumnLength { field: "acc", .. }
+    ));
+    assert!(matches!(
+        bad(|b| b.mag.push(1.0)),
+        ShapeError::ColumnLength { field: "mag", .. }
+    ));
+    assert!(matches!(
+        bad(|b| b.mag_index = vec![3, 1]),
+        ShapeError::BadIndex {
+            field: "mag_index",
+            position: 1,
+            ..
+        }
+    ));
+    assert!(matches!(
+        bad(|b| b.mag_index = vec![1, 1]),
+        ShapeError::BadIndex {
+            field: "mag_index",
+            ..
+        }
+    ));
+    assert!(matches!(
+        bad(|b| b.mag_index = vec![1, 4]),
+        ShapeError::BadIndex {
+            field: "mag_index",
+            value: 4,
+            ..
+        }
+    ));
+    assert!(matches!(
+        bad(|b| b.acc_index = vec![0]),
+        ShapeError::ColumnLength { field: "acc", .. }
+    ));
 }

@@ -21,6 +21,8 @@ fn main() -> std::io::Result<()> {
                 SampleJson {
                     t_ns: t,
                     gyro: [0.3 * (0.7 * s).sin(), 0.2 * (1.3 * s).cos(), 0.5 + 0.01 * s],
+                    acc: None,
+                    mag: None,
                 }
             })
             .collect();

@@ -2,9 +2,9 @@
 //! place that knows both.
 
 use orient_core::quat::to_xyzw;
-use orient_core::rotation::{rotate, to_euler, to_matrix};
-use orient_core::{GyroFrame, Integrator, fictitious_forces};
-use orient_engine::{AttitudeView, RawBody, RawStreamConfig, StreamView};
+use orient_core::rotation::{to_euler, to_matrix};
+use orient_core::{EstimatorKind, GyroFrame, Integrator, RateSample};
+use orient_engine::{AttitudeView, HistoryPage, RawBody, RawStreamConfig, Sample, StreamView};
 use orient_wire::json;
 
 fn frame_from(f: json::GyroFrame) -> GyroFrame {
@@ -20,6 +20,54 @@ fn integrator_from(i: json::Integrator) -> Integrator {
         json::Integrator::Exp => Integrator::Exp,
         json::Integrator::Coning => Integrator::Coning,
     }
+}
+
+fn estimator_from(e: json::Estimator) -> EstimatorKind {
+    match e {
+        json::Estimator::Gyro => EstimatorKind::Gyro,
+        json::Estimator::Imu => EstimatorKind::Imu,
+        json::Estimator::Marg => EstimatorKind::Marg,
+    }
+}
+
+fn estimator_to(e: EstimatorKind) -> json::Estimator {
+    match e {
+        EstimatorKind::Gyro => json::Estimator::Gyro,
+        EstimatorKind::Imu => json::Estimator::Imu,
+        EstimatorKind::Marg => json::Estimator::Marg,
+    }
+}
+
+fn rate_sample_from(r: json::RateSample) -> RateSample {
+    match r {
+        json::RateSample::Instant => RateSample::Instant,
+        json::RateSample::Mean => RateSample::Mean,
+    }
+}
+
+fn rate_sample_to(r: RateSample) -> json::RateSample {
+    match r {
+        RateSample::Instant => json::RateSample::Instant,
+        RateSample::Mean => json::RateSample::Mean,
+    }
+}
+
+/// A wire sample as the engine takes it.
+#[must_use]
+pub fn sample(s: json::SampleJson) -> Sample {
+    Sample {
+        t_ns: s.t_ns,
+        gyro: s.gyro,
+        acc: s.acc,
+        mag: s.mag,
+    }
+}
+
+/// Wire samples as the engine takes them (the allocation is reused: both
+/// types have the same size).
+#[must_use]
+pub fn samples(v: Vec<json::SampleJson>) -> Vec<Sample> {
+    v.into_iter().map(sample).collect()
 }
 
 /// The body patch as the engine takes it.
@@ -43,6 +91,10 @@ pub fn raw_config(r: &json::StreamConfigRequest) -> RawStreamConfig {
         max_gap_s: r.max_gap_s,
         history_s: r.history_s,
         body: r.body.as_ref().map(raw_body),
+        estimator: r.estimator.map(estimator_from),
+        gyro_bias: r.gyro_bias,
+        estimate_bias: r.estimate_bias,
+        rate_sample: r.rate_sample.map(rate_sample_from),
     }
 }
 
@@ -71,6 +123,10 @@ pub fn description(v: &StreamView) -> json::StreamDescription {
                 point: c.body.point_m.into(),
                 point_velocity: c.body.point_velocity_mps.into(),
             },
+            estimator: estimator_to(c.estimator),
+            gyro_bias: c.gyro_bias.into(),
+            estimate_bias: c.estimate_bias,
+            rate_sample: rate_sample_to(c.rate_sample),
         },
         shm_key: v.shm_key,
         counters: json::Counters {
@@ -109,6 +165,28 @@ pub fn attitude_doc(a: &AttitudeView) -> json::AttitudeDoc {
         },
         angular_velocity: a.body_rate.into(),
         samples: a.samples,
+        gyro_bias: a.estimate.map(|e| e.gyro_bias.into()),
+        gyro_bias_sigma: a.estimate.and_then(|e| e.gyro_bias_sigma),
+        rest: a.estimate.map(|e| e.rest),
+        mag_disturbed: a.estimate.map(|e| e.mag_disturbed),
+        orientation_covariance: a.estimate.and_then(|e| e.orientation_covariance),
+    }
+}
+
+/// The history document of a listing.
+#[must_use]
+pub fn history_doc(p: &HistoryPage) -> json::HistoryDoc {
+    json::HistoryDoc {
+        samples: p
+            .entries
+            .iter()
+            .map(|e| json::HistorySample {
+                t_ns: e.t_ns,
+                quaternion: to_xyzw(&e.q),
+                angular_velocity: e.body_rate.into(),
+            })
+            .collect(),
+        next_t_ns: p.next_t_ns,
     }
 }
 
@@ -116,14 +194,7 @@ pub fn attitude_doc(a: &AttitudeView) -> json::AttitudeDoc {
 #[must_use]
 pub fn forces_doc(a: &AttitudeView) -> json::ForcesDoc {
     let b = &a.body;
-    let f = fictitious_forces(
-        b.mass_kg,
-        &a.body_rate,
-        &a.body_angular_acceleration,
-        &b.point_m,
-        &b.point_velocity_mps,
-    );
-    let w = f.map(|v| rotate(&a.attitude, v));
+    let f = a.forces();
     let set = |f: &orient_core::Forces| json::ForceSet {
         centrifugal: f.centrifugal.into(),
         coriolis: f.coriolis.into(),
@@ -137,7 +208,7 @@ pub fn forces_doc(a: &AttitudeView) -> json::ForcesDoc {
         point_velocity: b.point_velocity_mps.into(),
         angular_velocity: a.body_rate.into(),
         angular_acceleration: a.body_angular_acceleration.into(),
-        body: set(&f),
-        world: set(&w),
+        body: set(&f.body),
+        world: set(&f.world),
     }
 }

@@ -8,7 +8,7 @@
 
 use crate::app::AppState;
 use crate::auth::{AuthDecision, Scope};
-use crate::convert::{attitude_doc, description, forces_doc, raw_body, raw_config};
+use crate::convert::{attitude_doc, description, forces_doc, history_doc, raw_body, raw_config};
 use crate::error::ApiError;
 use axum::body::{Body, Bytes};
 use axum::extract::ws::WebSocketUpgrade;
@@ -19,10 +19,10 @@ use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post, put};
 use axum::{Json, Router};
-use orient_engine::{Persisted, Sample, StreamId};
+use orient_engine::{HISTORY_PAGE_LIMIT, Persisted, Sample, StreamId};
 use orient_wire::json::{
-    AttitudeQuery, BatchOutcome, BodyPatch, IngestResponse, MultiIngestResponse,
-    StreamConfigRequest, StreamList, WsQuery,
+    AttitudeQuery, BatchOutcome, BodyPatch, HistoryQuery, IngestResponse, MultiIngestResponse,
+    MultiSamplesRequest, SamplesRequest, StreamConfigRequest, StreamList, WsQuery,
 };
 use orient_wire::pb;
 use prost::Message;
@@ -44,6 +44,7 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/v1/samples", post(post_multi))
         .route("/v1/streams/{id}/attitude", get(get_attitude))
         .route("/v1/streams/{id}/forces", get(get_forces))
+        .route("/v1/streams/{id}/history", get(get_history))
         .route("/v1/streams/{id}/ws", get(ws_attitude))
         .route("/metrics", get(metrics))
         .route_layer(axum::middleware::from_fn_with_state(
@@ -80,6 +81,7 @@ pub const ROUTES: &[(&str, &str)] = &[
     ("post", "/v1/samples"),
     ("get", "/v1/streams/{id}/attitude"),
     ("get", "/v1/streams/{id}/forces"),
+    ("get", "/v1/streams/{id}/history"),
     ("get", "/v1/streams/{id}/ws"),
 ];
 
@@ -228,7 +230,8 @@ fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiErro
 
 /// Parses a JSON body that must be an object whose members named in
 /// `objects` are objects too (see [`body`]: the derived DTOs alone would also
-/// read a struct from an array).
+/// read a struct from an array). Sample bodies need no such check: their
+/// readers in `orient_wire::strict` take objects only.
 fn parse_object<T: serde::de::DeserializeOwned>(
     bytes: &[u8],
     what: &str,
@@ -242,15 +245,17 @@ fn parse_object<T: serde::de::DeserializeOwned>(
 /// A batch's samples as read; its length is the engine's to judge (an
 /// oversized batch is rejected there with 413 and counted on its stream, as
 /// over shared memory).
-fn samples_from_json(samples: Vec<Sample>, _st: &AppState) -> Result<Vec<Sample>, ApiError> {
-    Ok(samples)
+fn samples_from_json(
+    samples: Vec<orient_wire::json::SampleJson>,
+    _st: &AppState,
+) -> Result<Vec<Sample>, ApiError> {
+    Ok(crate::convert::samples(samples))
 }
 
 fn samples_from_pb(b: &pb::SampleBatch, _st: &AppState) -> Result<Vec<Sample>, ApiError> {
-    let v = orient_wire::samples_from_pb(b).map_err(|e| ApiError::BadRequest(e.to_string()))?;
-    Ok(v.into_iter()
-        .map(|(t_ns, gyro)| Sample { t_ns, gyro })
-        .collect())
+    let v =
+        orient_wire::samples::json_from_pb(b).map_err(|e| ApiError::BadRequest(e.to_string()))?;
+    Ok(crate::convert::samples(v))
 }
 
 async fn healthz() -> &'static str {
@@ -378,8 +383,8 @@ async fn post_samples(
         let bytes = read_body(&st, &headers, body).await?;
         let samples = match m {
             Media::Json => {
-                let body::SamplesBody(samples) = parse_json(&bytes)?;
-                samples_from_json(samples, &st)?
+                let req: SamplesRequest = parse_json(&bytes)?;
+                samples_from_json(req.samples, &st)?
             }
             Media::Protobuf => samples_from_pb(
                 &pb::SampleBatch::decode(bytes)
@@ -448,13 +453,13 @@ async fn post_multi(
     // Per batch: the stream id and its samples, or why it could not be read.
     let batches: Vec<(String, Result<Vec<Sample>, ApiError>)> = match m {
         Media::Json => {
-            let body::MultiBody(batches) = parse_json(&bytes)?;
-            check_batch_count(batches.len())?;
-            batches
+            let req: MultiSamplesRequest = parse_json(&bytes)?;
+            check_batch_count(req.batches.len())?;
+            req.batches
                 .into_iter()
-                .map(|(stream, samples)| {
-                    let s = samples_from_json(samples, &st);
-                    (stream, s)
+                .map(|b| {
+                    let s = samples_from_json(b.samples, &st);
+                    (b.stream, s)
                 })
                 .collect()
         }
@@ -536,6 +541,23 @@ async fn get_attitude(
         Some(t) => st.engine.attitude_at(id.as_str(), t)?,
     };
     Ok(Json(attitude_doc(&view)).into_response())
+}
+
+/// `GET /v1/streams/{id}/history?from_t_ns=A&to_t_ns=B`: at most
+/// [`HISTORY_PAGE_LIMIT`] entries, `next_t_ns` continues the listing.
+async fn get_history(
+    State(st): State<Arc<AppState>>,
+    Id(id): Id,
+    uri: Uri,
+) -> Result<Response, ApiError> {
+    let q: HistoryQuery = query(&uri)?;
+    let page = st.engine.history(
+        id.as_str(),
+        q.from_t_ns.unwrap_or(0),
+        q.to_t_ns.unwrap_or(u64::MAX),
+        HISTORY_PAGE_LIMIT,
+    )?;
+    Ok(Json(history_doc(&page)).into_response())
 }
 
 async fn get_forces(State(st): State<Arc<AppState>>, Id(id): Id) -> Result<Response, ApiError> {

@@ -64,10 +64,10 @@ impl Sink for Hub {
             // Two writers of one stream may notify in the other order: keep
             // the newer change.
             tx.send_if_modified(|cur| {
-                if matches!(cur, Event::Attitude(v, _) if *v > u.version) {
+                if matches!(cur, Event::Attitude(v, _) if *v > u.change) {
                     return false;
                 }
-                *cur = Event::Attitude(u.version, Box::new(attitude_doc(&u.view())));
+                *cur = Event::Attitude(u.change, Box::new(attitude_doc(&u.view)));
                 true
             });
         }

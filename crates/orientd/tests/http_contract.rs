@@ -8,6 +8,8 @@
 //! (tests/common), never with orient-core.
 
 mod common;
+#[path = "http_contract/estimation.rs"]
+mod estimation;
 #[path = "http_contract/hardening.rs"]
 mod hardening;
 
@@ -32,7 +34,12 @@ type AuthCase = (
 const MS: u64 = 1_000_000;
 
 fn pb_batch(t_ns: Vec<u64>, gyro: Vec<f64>) -> Vec<u8> {
-    orient_wire::pb::SampleBatch { t_ns, gyro }.encode_to_vec()
+    orient_wire::pb::SampleBatch {
+        t_ns,
+        gyro,
+        ..Default::default()
+    }
+    .encode_to_vec()
 }
 
 // ---------------------------------------------------------------------------
@@ -54,7 +61,12 @@ async fn put_creates_201_then_replaces_200_with_description() {
             "max_rate": 100.0,
             "max_gap_s": 1.0,
             "history_s": 10.0,
-            "body": {"mass": 1.0, "point": [0.0, 0.0, 0.0], "point_velocity": [0.0, 0.0, 0.0]}
+            "body": {"mass": 1.0, "point": [0.0, 0.0, 0.0], "point_velocity": [0.0, 0.0, 0.0]},
+            // v1.1 (the gyro defaults).
+            "estimator": "gyro",
+            "gyro_bias": [0.0, 0.0, 0.0],
+            "estimate_bias": false,
+            "rate_sample": "instant"
         })
     );
     assert!(created["shm_key"].is_u64(), "{created}");
@@ -103,6 +115,11 @@ async fn put_creates_201_then_replaces_200_with_description() {
         1e-15,
     );
     want["initial_attitude"] = replaced["config"]["initial_attitude"].clone();
+    // v1.1: the estimation fields, with the gyro defaults.
+    want["estimator"] = json!("gyro");
+    want["gyro_bias"] = json!([0.0, 0.0, 0.0]);
+    want["estimate_bias"] = json!(false);
+    want["rate_sample"] = json!("instant");
     assert_eq!(replaced["config"], want);
     assert_eq!(replaced["counters"]["accepted"], 0);
     assert_eq!(replaced["counters"]["samples"], 0);
@@ -1047,6 +1064,7 @@ async fn multi_stream_batches_are_each_atomic_and_reported_in_order() {
                         batch: Some(orient_wire::pb::SampleBatch {
                             t_ns: v.iter().map(|x| x.0).collect(),
                             gyro: v.iter().flat_map(|x| x.1).collect(),
+                            ..Default::default()
                         }),
                     })
                     .collect(),
@@ -1161,6 +1179,7 @@ async fn multi_stream_request_errors() {
                 batch: Some(orient_wire::pb::SampleBatch {
                     t_ns: vec![T0 + MS, T0 + 2 * MS],
                     gyro: vec![0.0; 5],
+                    ..Default::default()
                 }),
             },
             orient_wire::pb::StreamBatch {
@@ -1168,6 +1187,7 @@ async fn multi_stream_request_errors() {
                 batch: Some(orient_wire::pb::SampleBatch {
                     t_ns: vec![T0 + MS],
                     gyro: vec![0.0, f64::NAN, 0.0],
+                    ..Default::default()
                 }),
             },
             orient_wire::pb::StreamBatch {
@@ -1388,7 +1408,10 @@ async fn attitude_document_follows_the_conventions() {
         json!({"t_ns": null, "quaternion": [0.0, 0.0, 0.0, 1.0],
                "matrix": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
                "euler": {"roll": 0.0, "pitch": 0.0, "yaw": 0.0},
-               "angular_velocity": [0.0, 0.0, 0.0], "samples": 0})
+               "angular_velocity": [0.0, 0.0, 0.0], "samples": 0,
+               // v1.1: a gyro stream's bias is the configured one, not estimated.
+               "gyro_bias": [0.0, 0.0, 0.0], "gyro_bias_sigma": null, "rest": false,
+               "mag_disturbed": false, "orientation_covariance": null})
     );
     // 90° about z: the body x axis points along world y.
     let h = std::f64::consts::FRAC_1_SQRT_2;

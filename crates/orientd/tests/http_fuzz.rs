@@ -177,6 +177,7 @@ fn valid_body() -> impl Strategy<Value = Vec<u8>> {
             orient_wire::pb::SampleBatch {
                 t_ns: v.iter().map(|s| s.0).collect(),
                 gyro: v.iter().flat_map(|s| s.1).collect(),
+                ..Default::default()
             }
             .encode_to_vec()
         }),
@@ -184,7 +185,12 @@ fn valid_body() -> impl Strategy<Value = Vec<u8>> {
             proptest::collection::vec(0u64..10_000, 0..4),
             proptest::collection::vec(-5.0..5.0f64, 0..12)
         )
-            .prop_map(|(t_ns, gyro)| orient_wire::pb::SampleBatch { t_ns, gyro }.encode_to_vec()),
+            .prop_map(|(t_ns, gyro)| orient_wire::pb::SampleBatch {
+                t_ns,
+                gyro,
+                ..Default::default()
+            }
+            .encode_to_vec()),
         proptest::collection::vec((stream.clone(), samples.clone()), 0..3).prop_map(|b| {
             let batches: Vec<Value> = b
                 .iter()
@@ -201,6 +207,7 @@ fn valid_body() -> impl Strategy<Value = Vec<u8>> {
                         batch: Some(orient_wire::pb::SampleBatch {
                             t_ns: v.iter().map(|x| x.0).collect(),
                             gyro: v.iter().flat_map(|x| x.1).collect(),
+                            ..Default::default()
                         }),
                     })
                     .collect(),

@@ -360,10 +360,10 @@ pub fn ramp(t0_ms: u64, n: usize, dt_ms: u64) -> Vec<Sample> {
     (0..n as u64)
         .map(|k| {
             let t = (t0_ms + k * dt_ms) as f64 * 1e-3;
-            Sample {
-                t_ns: (t0_ms + k * dt_ms) * 1_000_000,
-                gyro: [0.2 + 0.5 * t, -0.3 + 0.1 * t, 0.7 - 0.2 * t],
-            }
+            Sample::gyro(
+                (t0_ms + k * dt_ms) * 1_000_000,
+                [0.2 + 0.5 * t, -0.3 + 0.1 * t, 0.7 - 0.2 * t],
+            )
         })
         .collect()
 }

@@ -4,8 +4,8 @@
 #![allow(dead_code)] // Each test binary uses a different subset.
 
 use orient_engine::{
-    Engine, EngineConfig, GyroFrame, Integrator, RawBody, RawStreamConfig, Sample, StreamId,
-    StreamSnapshot,
+    Engine, EngineConfig, EstimatorKind, GyroFrame, Integrator, RateSample, RawBody,
+    RawStreamConfig, Sample, StreamId, StreamSnapshot,
 };
 
 /// Sample spacing of the generated batches, ns (100 Hz).
@@ -42,10 +42,35 @@ pub fn all_configs() -> Vec<(String, RawStreamConfig)> {
                         point: Some([0.1, 0.2, -0.3]),
                         point_velocity: Some([1.0, 0.0, -0.5]),
                     }),
+                    ..Default::default()
                 },
             ));
         }
     }
+    // v1.1: an imu stream that takes its start from its sensors, and a marg
+    // stream with a configured bias and every estimation default overridden.
+    v.push((
+        "imu-from-sensors".into(),
+        RawStreamConfig {
+            estimator: Some(EstimatorKind::Imu),
+            max_gap_s: Some(0.05),
+            history_s: Some(0.25),
+            ..Default::default()
+        },
+    ));
+    v.push((
+        "marg-biased".into(),
+        RawStreamConfig {
+            estimator: Some(EstimatorKind::Marg),
+            initial_attitude: Some([0.1, -0.2, 0.3, 0.9]),
+            gyro_bias: Some([0.01, -0.02, 0.005]),
+            estimate_bias: Some(false),
+            rate_sample: Some(RateSample::Instant),
+            max_gap_s: Some(0.05),
+            history_s: Some(0.25),
+            ..Default::default()
+        },
+    ));
     v
 }
 
@@ -56,14 +81,14 @@ pub fn batch(from: u64, n: u64) -> Vec<Sample> {
     (from + 1..=from + n)
         .map(|k| {
             let x = k as f64;
-            Sample {
-                t_ns: k * DT_NS,
-                gyro: [
+            Sample::gyro(
+                k * DT_NS,
+                [
                     0.8 * (0.13 * x).sin(),
                     0.5 * (0.07 * x).cos(),
                     0.3 + 0.01 * (x % 17.0),
                 ],
-            }
+            )
         })
         .collect()
 }
@@ -92,14 +117,14 @@ pub fn bits(s: &StreamSnapshot) -> Vec<u8> {
 /// without gaps) must hold: its newest history entry is the propagator's last
 /// knot and is sample number `accepted`.
 pub fn check_consistent(s: &StreamSnapshot) {
-    let len = usize::from(s.propagator.len);
+    let len = usize::from(s.estimator.propagator.len);
     match (s.history.last(), len) {
         (None, 0) => assert_eq!(s.counters.accepted, 0, "{}", s.id),
         (Some(h), 1..=3) => {
-            let knot = s.propagator.knots[len - 1];
+            let knot = s.estimator.propagator.knots[len - 1];
             assert_eq!(h.t_ns, knot.t_ns, "{}: history vs propagator", s.id);
             assert_eq!(h.t_ns, s.counters.accepted * DT_NS, "{}: accepted", s.id);
-            assert_eq!(h.q, s.propagator.q, "{}: attitude", s.id);
+            assert_eq!(h.q, s.estimator.propagator.q, "{}: attitude", s.id);
         }
         (h, len) => panic!("{}: history {h:?} with {len} knots", s.id),
     }

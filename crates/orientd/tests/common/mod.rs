@@ -234,7 +234,12 @@ impl Daemon {
     /// Posts protobuf samples.
     pub async fn post_pb(&self, id: &str, t_ns: Vec<u64>, gyro: Vec<f64>) -> Reply {
         use prost::Message;
-        let body = orient_wire::pb::SampleBatch { t_ns, gyro }.encode_to_vec();
+        let body = orient_wire::pb::SampleBatch {
+            t_ns,
+            gyro,
+            ..Default::default()
+        }
+        .encode_to_vec();
         self.call("POST", &format!("/v1/streams/{id}/samples"), Some(PB), body)
             .await
     }
