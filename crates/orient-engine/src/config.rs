@@ -207,17 +207,13 @@ fn estimator_defaults(kind: EstimatorKind) -> (bool, RateSample) {
 }
 
 fn gyro_bias(v: Option<[f64; 3]>) -> Result<Vec3, ConfigError> {
-    let Some(b) = finite_vec("gyro_bias", v)? else {
-        return Ok(Vec3::zeros());
-    };
-    match b.iter().find(|x| x.abs() > MAX_GYRO_BIAS) {
-        None => Ok(b),
-        Some(&value) => Err(ConfigError::OutOfRange {
-            field: "gyro_bias",
-            value,
-            allowed: "each component within +-10 rad/s",
-        }),
-    }
+    Ok(bounded_vec(
+        "gyro_bias",
+        v,
+        MAX_GYRO_BIAS,
+        "each component within +-10 rad/s",
+    )?
+    .unwrap_or_else(Vec3::zeros))
 }
 
 fn in_range(

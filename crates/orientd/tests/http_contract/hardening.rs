@@ -73,6 +73,7 @@ async fn multi_batch_amplification_is_refused_with_413() {
         batch: Some(orient_wire::pb::SampleBatch {
             t_ns: vec![2],
             gyro: vec![0.0; 3],
+            ..Default::default()
         }),
     };
     d.call("POST", "/v1/samples", Some(PB), m.encode_to_vec())
