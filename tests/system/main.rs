@@ -5,4 +5,6 @@
 
 mod support;
 
+mod http_parser;
 mod smoke;
+mod startup;

@@ -56,7 +56,7 @@ const RETRY: Duration = Duration::from_millis(10);
 type Res<T> = Result<T, String>;
 
 fn iox_config(s: &ShmSettings) -> Res<iceoryx2::config::Config> {
-    let mut c = iceoryx2::config::Config::global_config().clone();
+    let mut c = iceoryx2::config::Config::default();
     if let Some(root) = &s.iox_root {
         let mut r = root.display().to_string();
         if !r.ends_with('/') {

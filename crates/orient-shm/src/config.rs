@@ -130,7 +130,10 @@ impl ShmConfig {
         if self.cleanup_interval > Duration::from_secs(3600) {
             return Err(bad("cleanup_interval", "is longer than an hour"));
         }
-        let mut iox = IoxConfig::global_config().clone();
+        // iceoryx2's built-in defaults, given in code: `global_config()`
+        // would look for a config file and log (in its own format) that
+        // none was found.
+        let mut iox = IoxConfig::default();
         if let Some(root) = &self.iceoryx_root {
             let s = root.to_string_lossy();
             let mut s = s.into_owned();

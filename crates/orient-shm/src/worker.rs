@@ -89,6 +89,10 @@ fn node_builder(settings: &Settings, name: &str) -> Result<NodeBuilder, ShmError
 /// Creates the daemon's private wake event service; fails if another live
 /// daemon already uses this prefix (and iceoryx2 root/prefix).
 pub fn prepare(config: ShmConfig) -> Result<(Arc<dyn orient_engine::Sink>, PendingShm), ShmError> {
+    // iceoryx2 logs in its own format to stderr; every failure it reports is
+    // also returned to us as an error, which we log in ours. Errors only,
+    // unless IOX2_LOG_LEVEL asks for more (for debugging iceoryx2 itself).
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let settings = config.validate()?;
     let names = ServiceNames::new(&settings.raw.prefix);
     let node = node_builder(&settings, "orientd-sink")?
@@ -513,7 +517,18 @@ impl Worker {
             .counters
             .attitude_services_limit
             .store(service_limit as u64, Ordering::Relaxed);
-        if service_limit < c.max_attitude_services {
+        if service_limit < c.max_attitude_services
+            && c.max_attitude_services == ShmConfig::default().max_attitude_services
+        {
+            // The default, sized to the open-file limit the process raised
+            // itself to: a fact to know, not a fault.
+            tracing::info!(
+                open_files,
+                limit = service_limit,
+                "per-stream attitude services sized to the open-file limit; \
+                 further streams are published on {all_name} only (raise LimitNOFILE / ulimit -n for more)"
+            );
+        } else if service_limit < c.max_attitude_services {
             tracing::warn!(
                 open_files,
                 limit = service_limit,

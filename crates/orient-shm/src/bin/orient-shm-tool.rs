@@ -27,7 +27,7 @@ fn env(name: &str) -> Option<String> {
 }
 
 fn iox_config() -> Res<Config> {
-    let mut c = Config::global_config().clone();
+    let mut c = Config::default();
     if let Some(root) = env("IOX2_ROOT") {
         c.global.set_root_path(&Path::new(root.as_bytes())?);
     }
