@@ -534,7 +534,12 @@ components:
       type: string
       pattern: "^[A-Za-z0-9._-]{1,128}$"
     TimeNs:
-      description: Nanoseconds, unsigned 64-bit, any epoch.
+      description: |
+        Nanoseconds, unsigned 64-bit, any epoch. In a request (body or query)
+        a number with an integral value is that integer, as in JSON Schema:
+        `605.0` and `6.05e2` are 605; a fraction, a negative number or one
+        ≥ 2^64 is 400 (beyond 2^53 write integers: a float that large is
+        already rounded). Answers always write integers.
       type: integer
       format: uint64
       minimum: 0
@@ -609,17 +614,20 @@ components:
         integrator:
           oneOf: [{ $ref: "#/components/schemas/Integrator" }, { type: "null" }]
         max_rate:
-          description: rad/s, > 0 (default 100); a sample above it is 422.
+          description: rad/s, > 0 and ≤ 10000 (default 100; 422 beyond); a sample above it is 422.
           type: [number, "null"]
           exclusiveMinimum: 0
+          maximum: 10000
         max_gap_s:
-          description: s, > 0 (default 1); a longer interval is not integrated across.
+          description: s, > 0 and ≤ 86400 (default 1; 422 beyond); a longer interval is not integrated across.
           type: [number, "null"]
           exclusiveMinimum: 0
+          maximum: 86400
         history_s:
-          description: s, ≥ 0 (default 10); how far back time queries reach.
+          description: s, ≥ 0 and ≤ 3600 (default 10; 422 beyond); how far back time queries reach.
           type: [number, "null"]
           minimum: 0
+          maximum: 3600
         body:
           oneOf: [{ $ref: "#/components/schemas/BodyPatch" }, { type: "null" }]
         estimator:

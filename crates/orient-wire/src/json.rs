@@ -612,11 +612,20 @@ pub struct HistoryDoc {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HistoryQuery {
-    /// ns: the oldest time listed (absent: from the oldest kept).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// ns: the oldest time listed (absent: from the oldest kept; `605` or
+    /// `605.0`: see [`crate::time`]).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::time::de_query_t_ns"
+    )]
     pub from_t_ns: Option<u64>,
     /// ns: the newest time listed (absent: to the newest).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::time::de_query_t_ns"
+    )]
     pub to_t_ns: Option<u64>,
 }
 
@@ -691,8 +700,12 @@ impl TryFrom<&pb::Attitude> for AttitudeDoc {
 /// time T from the kept history (absent: the newest).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct AttitudeQuery {
-    /// ns.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// ns (`605` or `605.0`: see [`crate::time`]).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::time::de_query_t_ns"
+    )]
     pub t_ns: Option<u64>,
 }
 

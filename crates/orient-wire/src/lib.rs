@@ -26,6 +26,7 @@ pub mod samples;
 #[cfg(feature = "shm")]
 pub mod shm;
 pub mod strict;
+pub mod time;
 
 /// Protobuf messages of package `orientd.v1`, generated from `proto/orient.proto`.
 ///

@@ -66,6 +66,16 @@ fn once<'de, A: MapAccess<'de>, T: Deserialize<'de>>(
     Ok(())
 }
 
+/// A sample's `t_ns`: an integer, or a number with an integral value
+/// (`605.0`; see [`crate::time`]).
+struct TNs(u64);
+
+impl<'de> Deserialize<'de> for TNs {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        crate::time::de_t_ns(d).map(TNs)
+    }
+}
+
 impl<'de> Deserialize<'de> for SampleJson {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         struct V;
@@ -88,8 +98,9 @@ impl<'de> Deserialize<'de> for SampleJson {
                         SampleField::Mag => once(&mut map, &mut mag, "mag")?,
                     }
                 }
+                let t_ns: Option<TNs> = t_ns;
                 Ok(SampleJson {
-                    t_ns: t_ns.ok_or_else(|| de::Error::missing_field("t_ns"))?,
+                    t_ns: t_ns.ok_or_else(|| de::Error::missing_field("t_ns"))?.0,
                     gyro: gyro.ok_or_else(|| de::Error::missing_field("gyro"))?,
                     acc: acc.flatten(),
                     mag: mag.flatten(),

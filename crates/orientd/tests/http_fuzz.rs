@@ -1,7 +1,9 @@
 //! A property test that throws random requests at every route of the real
 //! router — random methods, paths (from `orientd::http::ROUTES` with random
 //! ids, and random ones), content types and bodies (random bytes, random JSON
-//! values, valid bodies and mutations of them) — and checks the contract's
+//! values, valid bodies and mutations of them; numbers at the edges of f64
+//! and u64, spelled every way, in query parameters, configurations and
+//! bodies) — and checks the contract's
 //! "Errors" rules: never a panic, never a 5xx, every 4xx is problem+json, and a
 //! rejected request (or any read) leaves the pre-created stream exactly as it
 //! was.
@@ -59,9 +61,33 @@ fn id() -> impl Strategy<Value = String> + Clone {
     ]
 }
 
+/// Numbers as a client might spell them at the edges of f64 and u64: ±0,
+/// subnormals, the largest finite values and just beyond, NaN and infinity
+/// in every spelling, integral floats, and any f64 bit pattern.
+fn extreme_number() -> impl Strategy<Value = String> {
+    prop_oneof![
+        3 => proptest::sample::select(vec![
+            "0", "-0", "0.0", "-0.0", "+0", "5e-324", "4.9e-324", "-5e-324",
+            "2.2250738585072014e-308", "2.225073858507201e-308", "1e-300", "1e-19",
+            "1e-160", "1e200", "1e308", "1.7976931348623157e308", "1.7976931348623159e308",
+            "1e309", "-1e308", "-1e309", "NaN", "nan", "-NaN", "inf", "-inf", "+inf",
+            "Infinity", "-Infinity", "INF", "1e999", "1000", "1000.0", "1000.0000000000001",
+            "1e3", "0.001", "605.0", "6.05e2", "18446744073709551615", "18446744073709551616",
+            "1.8446744073709552e19", "-1", "9223372036854775807", "9223372036854775808",
+            "-9223372036854775809", "1.5", "0x10", "1_000", " 1", "1 ",
+        ])
+        .prop_map(str::to_string),
+        1 => any::<u64>().prop_map(|b| format!("{:?}", f64::from_bits(b))),
+        1 => any::<u64>().prop_map(|n| n.to_string()),
+        1 => any::<i64>().prop_map(|n| n.to_string()),
+    ]
+}
+
 fn query() -> impl Strategy<Value = String> {
     prop_oneof![
         4 => Just(String::new()),
+        2 => (proptest::sample::select(vec!["t_ns", "max_hz", "from_t_ns", "to_t_ns"]), extreme_number())
+            .prop_map(|(k, v)| format!("?{k}={}", percent(v.as_bytes()))),
         1 => "t_ns=[0-9]{0,21}".prop_map(|q| format!("?{q}")),
         1 => "t_ns=[0-9a-z.+-]{0,8}".prop_map(|q| format!("?{q}")),
         1 => "max_hz=[0-9.e+-]{0,8}".prop_map(|q| format!("?{q}")),
@@ -122,6 +148,11 @@ fn json_value() -> impl Strategy<Value = Value> {
         any::<i64>().prop_map(Value::from),
         any::<u64>().prop_map(Value::from),
         (-1e6..1e6f64).prop_map(Value::from),
+        // Any finite f64 (JSON has no NaN or infinity; `1e999` is an edit).
+        any::<u64>()
+            .prop_map(f64::from_bits)
+            .prop_filter("finite", |x| x.is_finite())
+            .prop_map(Value::from),
         "[a-z_ ]{0,8}".prop_map(Value::from),
         proptest::sample::select(vec![
             "samples", "t_ns", "gyro", "batches", "stream", "s", "mass", "body", "world",
@@ -161,6 +192,35 @@ fn gyro() -> impl Strategy<Value = [f64; 3]> + Clone {
         4 => [-12.0..12.0f64, -12.0..12.0f64, -12.0..12.0f64],
         1 => Just([f64::NAN, 0.0, 0.0]),
         1 => Just([0.0, f64::INFINITY, 0.0]),
+    ]
+}
+
+/// A finite f64 at an edge: ±0, subnormal, tiny, huge, or any bit pattern.
+fn edge_float() -> impl Strategy<Value = f64> + Clone {
+    prop_oneof![
+        proptest::sample::select(vec![
+            0.0,
+            -0.0,
+            5e-324,
+            -5e-324,
+            f64::MIN_POSITIVE,
+            1e-300,
+            1e-160,
+            1e200,
+            1e300,
+            f64::MAX,
+            -f64::MAX,
+            1e4,
+            1.0000000000000002e4,
+            3600.0,
+            86_400.0,
+            1e12,
+            1e7,
+            1e8,
+        ]),
+        any::<u64>()
+            .prop_map(f64::from_bits)
+            .prop_filter("finite", |x| x.is_finite()),
     ]
 }
 
@@ -215,14 +275,17 @@ fn valid_body() -> impl Strategy<Value = Vec<u8>> {
             .encode_to_vec()
         }),
         (
-            proptest::option::of([-2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64]),
+            proptest::option::of(prop_oneof![
+                [-2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64],
+                [edge_float(), edge_float(), edge_float(), edge_float()],
+            ]),
             proptest::option::of(proptest::sample::select(vec!["body", "world", "up"])),
             proptest::option::of(proptest::sample::select(vec![
                 "euler", "exp", "coning", "rk4"
             ])),
-            proptest::option::of(-1.0..200.0f64),
-            proptest::option::of(-1.0..5.0f64),
-            proptest::option::of(-1.0..20.0f64),
+            proptest::option::of(prop_oneof![-1.0..200.0f64, edge_float()]),
+            proptest::option::of(prop_oneof![-1.0..5.0f64, edge_float()]),
+            proptest::option::of(prop_oneof![-1.0..20.0f64, edge_float()]),
         )
             .prop_map(|(q, frame, integ, rate, gap, hist)| {
                 let mut m = serde_json::Map::new();
@@ -240,8 +303,11 @@ fn valid_body() -> impl Strategy<Value = Vec<u8>> {
                 serde_json::to_vec(&Value::Object(m)).unwrap()
             }),
         (
-            proptest::option::of(-1.0..5.0f64),
-            proptest::option::of([-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64])
+            proptest::option::of(prop_oneof![-1.0..5.0f64, edge_float()]),
+            proptest::option::of(prop_oneof![
+                [-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64],
+                [edge_float(), edge_float(), edge_float()],
+            ])
         )
             .prop_map(|(mass, point)| {
                 let mut m = serde_json::Map::new();

@@ -317,3 +317,60 @@ async fn shm_key_is_the_same_after_delete_and_recreate() {
     );
     assert_eq!(d.put("robot-7", &json!({})).await["shm_key"], k);
 }
+
+// ------------------------------------------------------- sweep: t_ns spellings
+
+/// schemathesis sent `t_ns: 605.0` (an integer to JSON Schema) and got 400:
+/// a number with an integral value is that integer, in bodies and queries.
+#[tokio::test]
+async fn integral_json_floats_are_times() {
+    let d = Daemon::new();
+    d.put("t", &json!({})).await;
+    let body = br#"{"samples": [{"t_ns": 605.0, "gyro": [0, 0, 0.1]}, {"t_ns": 1.21e3, "gyro": [0, 0, 0.1]}]}"#;
+    let r = d
+        .call("POST", "/v1/streams/t/samples", Some(JSON), body.to_vec())
+        .await
+        .ok(200);
+    assert_eq!(
+        (r["accepted"].clone(), r["t_ns"].clone()),
+        (json!(2), json!(1210))
+    );
+    let multi =
+        br#"{"batches": [{"stream": "t", "samples": [{"t_ns": 2e3, "gyro": [0, 0, 0.1]}]}]}"#;
+    let r = d
+        .call("POST", "/v1/samples", Some(JSON), multi.to_vec())
+        .await
+        .ok(200);
+    assert_eq!(r["results"][0]["t_ns"], 2000, "{r}");
+    let before = d.observe("t").await;
+    for bad in ["2000.5", "-1", "1.8446744073709552e19", "\"3000\""] {
+        let body = format!(r#"{{"samples": [{{"t_ns": {bad}, "gyro": [0, 0, 0]}}]}}"#);
+        d.call("POST", "/v1/streams/t/samples", Some(JSON), body)
+            .await
+            .problem(400);
+    }
+    assert_eq!(d.observe("t").await, before);
+    let at = d.get("/v1/streams/t/attitude?t_ns=1210.0").await.ok(200);
+    assert_eq!(at["t_ns"], 1210);
+    let at = d.get("/v1/streams/t/attitude?t_ns=1.21e3").await.ok(200);
+    assert_eq!(at["t_ns"], 1210);
+    let h = d
+        .get("/v1/streams/t/history?from_t_ns=1.21e3&to_t_ns=2000.0")
+        .await
+        .ok(200);
+    let times: Vec<u64> = h["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["t_ns"].as_u64().unwrap())
+        .collect();
+    assert_eq!(times, [1210, 2000], "{h}");
+    for bad in ["1210.5", "-1210", "inf", "NaN"] {
+        d.get(&format!("/v1/streams/t/attitude?t_ns={bad}"))
+            .await
+            .problem(400);
+        d.get(&format!("/v1/streams/t/history?from_t_ns={bad}"))
+            .await
+            .problem(400);
+    }
+}
