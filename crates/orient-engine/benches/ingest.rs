@@ -3,10 +3,13 @@
 //! Samples are at 1 kHz with `history_s = 1`, so every stream keeps ~1,000
 //! history entries (≈ 640 MB for all 10,000) — the steady state of a fleet,
 //! reached by two untimed batches per stream before measuring.
+//! A third case feeds 10,000 `marg` streams gyro+acc+mag samples of a body
+//! turning once a second about a tilted axis (gravity and a field seen in the
+//! body frame), on one thread: the estimator's cost next to the gyro case.
 //! Run: `cargo bench -p orient-engine --bench ingest`.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use orient_engine::{Engine, EngineConfig, RawStreamConfig, Sample, StreamId};
+use orient_engine::{Engine, EngineConfig, EstimatorKind, RawStreamConfig, Sample, StreamId};
 use std::hint::black_box;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -22,14 +25,15 @@ struct Fleet {
     next_t: Vec<u64>,
 }
 
-fn fleet() -> Fleet {
+/// `STREAMS` streams of `raw` (with `history_s = 1`), warmed with `template`.
+fn fleet(raw: RawStreamConfig, template: fn() -> Vec<Sample>) -> Fleet {
     let engine = Arc::new(Engine::new(EngineConfig::default(), Vec::new()));
     let ids: Vec<String> = (0..STREAMS).map(|i| format!("robot-{i:05}")).collect();
+    let raw = RawStreamConfig {
+        history_s: Some(1.0),
+        ..raw
+    };
     for id in &ids {
-        let raw = RawStreamConfig {
-            history_s: Some(1.0),
-            ..Default::default()
-        };
         engine
             .put(&StreamId::parse(id).expect("valid id"), &raw)
             .expect("create");
@@ -86,6 +90,42 @@ fn template() -> Vec<Sample> {
         .collect()
 }
 
+/// One turn per second (2π rad/s) about the unit axis `AXIS`, so a 1 s batch
+/// ends where the next begins; gravity and the field are fixed in the world.
+const AXIS: [f64; 3] = [0.577_350_269_189_625_8; 3];
+const GRAVITY: [f64; 3] = [0.0, 0.0, 9.81];
+const FIELD: [f64; 3] = [0.2, 0.0, -0.4];
+
+/// `v` rotated by `angle` about `AXIS` (Rodrigues).
+fn turn(v: [f64; 3], angle: f64) -> [f64; 3] {
+    let u = AXIS;
+    let (s, c) = angle.sin_cos();
+    let cross = [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ];
+    let dot = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+    std::array::from_fn(|i| v[i] * c + cross[i] * s + u[i] * dot * (1.0 - c))
+}
+
+/// Gyro+acc+mag samples of the turning body: the world vectors seen in the
+/// body frame are the world ones turned back by the angle so far.
+fn marg_template() -> Vec<Sample> {
+    let w = std::f64::consts::TAU;
+    (0..BATCH)
+        .map(|k| {
+            let angle = -w * k as f64 * 1e-3;
+            Sample {
+                t_ns: 0,
+                gyro: AXIS.map(|a| a * w),
+                acc: Some(turn(GRAVITY, angle)),
+                mag: Some(turn(FIELD, angle)),
+            }
+        })
+        .collect()
+}
+
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("engine_ingest");
     g.throughput(Throughput::Elements(BATCH as u64));
@@ -93,7 +133,7 @@ fn bench(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(5))
         .warm_up_time(Duration::from_secs(2));
 
-    let mut f = fleet();
+    let mut f = fleet(RawStreamConfig::default(), template);
     let mut buf = template();
     let mut cursor = 0;
     g.bench_function("1000-sample batches, 10000 streams, 1 thread", |b| {
@@ -138,6 +178,29 @@ fn bench(c: &mut Criterion) {
                 });
             });
             start.elapsed().mul_f64(iters as f64 / (2 * per) as f64)
+        })
+    });
+    drop(f);
+
+    let marg = RawStreamConfig {
+        estimator: Some(EstimatorKind::Marg),
+        ..Default::default()
+    };
+    let mut m = fleet(marg, marg_template);
+    let mut buf = marg_template();
+    let mut cursor = 0;
+    g.bench_function("marg, 1000-sample batches, 10000 streams, 1 thread", |b| {
+        b.iter_custom(|iters| {
+            let start = Instant::now();
+            run(
+                &m.engine,
+                &m.ids,
+                &mut m.next_t,
+                &mut buf,
+                iters,
+                &mut cursor,
+            );
+            start.elapsed()
         })
     });
     g.finish();

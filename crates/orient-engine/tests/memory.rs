@@ -1,8 +1,10 @@
-//! Memory bound: 100,000 idle streams must stay under 200 MiB (counted by a
-//! global allocator that tracks live bytes, so the figure is exact, not RSS).
+//! Memory bound: 100,000 idle streams must stay under 200 MiB, and an idle
+//! `marg` stream (its estimator state included) under a stated bound (counted by
+//! a global allocator that tracks live bytes, so the figure is exact, not RSS).
 
-use orient_engine::{Engine, EngineConfig, RawStreamConfig, StreamId};
+use orient_engine::{Engine, EngineConfig, EstimatorKind, RawStreamConfig, StreamId};
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicIsize, Ordering};
 
 struct Counting;
@@ -31,8 +33,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static A: Counting = Counting;
 
+/// The live-byte counter is global, so the tests measure one at a time.
+static SERIAL: Mutex<()> = Mutex::new(());
+
 #[test]
 fn hundred_thousand_idle_streams_fit_in_200_mib() {
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let before = LIVE.load(Ordering::Relaxed);
     let e = Engine::new(EngineConfig::default(), Vec::new());
     for i in 0..100_000 {
@@ -62,4 +68,22 @@ fn hundred_thousand_idle_streams_fit_in_200_mib() {
         hist < 2.0 * 10_001.0 * 64.0,
         "{hist} bytes for 10,001 entries"
     );
+}
+
+#[test]
+fn idle_marg_stream_fits_in_its_stated_bound() {
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let raw = RawStreamConfig {
+        estimator: Some(EstimatorKind::Marg),
+        ..Default::default()
+    };
+    let e = Engine::new(EngineConfig::default(), Vec::new());
+    let before = LIVE.load(Ordering::Relaxed);
+    for i in 0..100_000 {
+        let id = StreamId::parse(&format!("robot-{i:06}.marg")).unwrap();
+        e.put(&id, &raw).unwrap();
+    }
+    let per_stream = (LIVE.load(Ordering::Relaxed) - before) as f64 / 100_000.0;
+    println!("100,000 idle marg streams: {per_stream:.0} B/stream");
+    assert!(per_stream < 1400.0, "{per_stream} B per idle marg stream");
 }
