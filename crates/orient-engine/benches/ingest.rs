@@ -8,7 +8,8 @@
 //! body frame), on one thread: the estimator's cost next to the gyro case.
 //! Run: `cargo bench -p orient-engine --bench ingest`.
 
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::measurement::WallTime;
+use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
 use orient_engine::{Engine, EngineConfig, EstimatorKind, RawStreamConfig, Sample, StreamId};
 use std::hint::black_box;
 use std::sync::Arc;
@@ -126,17 +127,16 @@ fn marg_template() -> Vec<Sample> {
         .collect()
 }
 
-fn bench(c: &mut Criterion) {
-    let mut g = c.benchmark_group("engine_ingest");
-    g.throughput(Throughput::Elements(BATCH as u64));
-    g.sample_size(20)
-        .measurement_time(Duration::from_secs(5))
-        .warm_up_time(Duration::from_secs(2));
-
-    let mut f = fleet(RawStreamConfig::default(), template);
+/// One thread feeding `f`'s streams round-robin with `template`'s samples.
+fn one_thread(
+    g: &mut BenchmarkGroup<'_, WallTime>,
+    name: &str,
+    f: &mut Fleet,
+    template: fn() -> Vec<Sample>,
+) {
     let mut buf = template();
     let mut cursor = 0;
-    g.bench_function("1000-sample batches, 10000 streams, 1 thread", |b| {
+    g.bench_function(name, |b| {
         b.iter_custom(|iters| {
             let start = Instant::now();
             run(
@@ -150,6 +150,22 @@ fn bench(c: &mut Criterion) {
             start.elapsed()
         })
     });
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("engine_ingest");
+    g.throughput(Throughput::Elements(BATCH as u64));
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(5))
+        .warm_up_time(Duration::from_secs(2));
+
+    let mut f = fleet(RawStreamConfig::default(), template);
+    one_thread(
+        &mut g,
+        "1000-sample batches, 10000 streams, 1 thread",
+        &mut f,
+        template,
+    );
 
     // Two threads, each owning half the streams: no shared stream, so only the
     // registry's shard locks are shared. Time = wall time for 2 × iters / 2
@@ -187,22 +203,12 @@ fn bench(c: &mut Criterion) {
         ..Default::default()
     };
     let mut m = fleet(marg, marg_template);
-    let mut buf = marg_template();
-    let mut cursor = 0;
-    g.bench_function("marg, 1000-sample batches, 10000 streams, 1 thread", |b| {
-        b.iter_custom(|iters| {
-            let start = Instant::now();
-            run(
-                &m.engine,
-                &m.ids,
-                &mut m.next_t,
-                &mut buf,
-                iters,
-                &mut cursor,
-            );
-            start.elapsed()
-        })
-    });
+    one_thread(
+        &mut g,
+        "marg, 1000-sample batches, 10000 streams, 1 thread",
+        &mut m,
+        marg_template,
+    );
     g.finish();
 }
 
