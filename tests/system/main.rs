@@ -5,6 +5,10 @@
 
 mod support;
 
+mod foxglove;
 mod http_parser;
+mod pyenv;
+mod record;
+mod replay;
 mod smoke;
 mod startup;

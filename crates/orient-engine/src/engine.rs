@@ -167,7 +167,7 @@ impl Engine {
             let change = self.change();
             drop(s);
             drop(count);
-            self.notify(id.as_str(), key, change, att);
+            self.notify(id.as_str(), key, change, att, &[]);
             return Ok((view, Persisted::Replaced));
         }
         if *count >= self.config.max_streams {
@@ -186,6 +186,10 @@ impl Engine {
         let stream = Stream::new(id.arc().clone(), key, self.new_epoch(), config);
         let view = stream.view();
         self.insert(stream, &mut count);
+        drop(count);
+        for sink in &self.sinks {
+            sink.on_created(id.as_str(), key);
+        }
         Ok((view, Persisted::Created))
     }
 
@@ -263,7 +267,7 @@ impl Engine {
         let att = s.attitude();
         let change = self.change();
         drop(s);
-        self.notify(id, view.shm_key, change, att);
+        self.notify(id, view.shm_key, change, att, &[]);
         Ok(view)
     }
 
@@ -300,7 +304,7 @@ impl Engine {
         let (id, key) = (s.id.clone(), s.shm_key);
         let change = self.change();
         drop(s);
-        self.notify(&id, key, change, att);
+        self.notify(&id, key, change, att, samples);
         Ok(ok)
     }
 
@@ -311,7 +315,8 @@ impl Engine {
 
     /// Tells the sinks, after the stream's lock is released (so a slow sink
     /// never holds a stream up); `change` orders one stream's changes.
-    fn notify(&self, id: &str, shm_key: u64, change: u64, view: AttitudeView) {
+    /// `samples` is the accepted batch (empty for a replace or a body patch).
+    fn notify(&self, id: &str, shm_key: u64, change: u64, view: AttitudeView, samples: &[Sample]) {
         let u = Update {
             id,
             shm_key,
@@ -320,6 +325,11 @@ impl Engine {
         };
         for sink in &self.sinks {
             sink.on_update(&u);
+        }
+        if !samples.is_empty() {
+            for sink in &self.sinks {
+                sink.on_samples(&u, samples);
+            }
         }
     }
 

@@ -1,6 +1,6 @@
 //! The synchronous output trait through which transports learn of updates.
 
-use crate::stream::AttitudeView;
+use crate::stream::{AttitudeView, Sample};
 
 /// One stream's state right after an accepted batch, a body patch, or a
 /// replace (which resets it: `view.t_ns` is then `None`).
@@ -30,4 +30,12 @@ pub trait Sink: Send + Sync {
     fn on_update(&self, update: &Update<'_>);
     /// A stream was deleted.
     fn on_removed(&self, _id: &str, _shm_key: u64) {}
+    /// A stream was created (not replaced: a replace is an [`Sink::on_update`]
+    /// with `t_ns` `None`). It has no sample yet. Called after the registry's
+    /// lock is released.
+    fn on_created(&self, _id: &str, _shm_key: u64) {}
+    /// A batch was accepted: called right after [`Sink::on_update`] for it,
+    /// with the samples as applied (recording keeps them). The default does
+    /// nothing, so a sink that does not record costs one empty call per batch.
+    fn on_samples(&self, _update: &Update<'_>, _samples: &[Sample]) {}
 }

@@ -80,6 +80,14 @@ pub enum ProgressMode {
     Never,
 }
 
+/// The subcommands (without one, `orient-load` runs a load test).
+#[derive(Debug, Clone, clap::Subcommand)]
+pub enum Command {
+    /// Send the samples of an MCAP recording to a daemon and check the
+    /// attitudes it answers against the recorded ones.
+    Replay(crate::replay::ReplayArgs),
+}
+
 /// `orient-load`: drive a running orientd with a simulated fleet of gyro streams,
 /// measure throughput, latency and freshness, and verify every stream's attitude.
 ///
@@ -88,8 +96,19 @@ pub enum ProgressMode {
 /// refused; 5 a stream could not be created; 6 the report could not be written;
 /// 7 another daemon or I/O error.
 #[derive(Debug, Clone, Parser)]
-#[command(name = "orient-load", version, about, long_about)]
+#[command(
+    name = "orient-load",
+    version,
+    about,
+    long_about,
+    args_conflicts_with_subcommands = true
+)]
 pub struct Args {
+    /// `replay FILE.mcap`: send a recording (orientd's or a ROS 2 bag) to a
+    /// daemon instead of a synthetic fleet (see `orient-load replay --help`).
+    #[command(subcommand)]
+    pub command: Option<Command>,
+
     /// Base URL of the daemon (http only).
     #[arg(long, default_value = "http://127.0.0.1:8080")]
     pub url: String,

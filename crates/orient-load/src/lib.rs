@@ -21,9 +21,11 @@
 //! attitude service instead of GET polls.
 //! Control requests (create, read, metrics) are always HTTP.
 
+pub mod cdr;
 pub mod config;
 pub mod motion;
 pub mod plot;
+pub mod replay;
 pub mod report;
 pub mod scrape;
 pub mod shm;

@@ -7,7 +7,19 @@ use clap::Parser;
 use orient_load::{Args, LoadError};
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let mut args = Args::parse();
+    if let Some(orient_load::config::Command::Replay(r)) = args.command.take() {
+        return match orient_load::replay::run(&r) {
+            Ok(report) => {
+                print!("{}", report.table());
+                ExitCode::from(u8::from(!report.passed))
+            }
+            Err(e) => {
+                eprintln!("orient-load replay: {e}");
+                ExitCode::from(e.exit_code())
+            }
+        };
+    }
     let config = match args.validate() {
         Ok(c) => c,
         Err(e) => {

@@ -30,6 +30,10 @@ pub struct AppState {
     shutdown: watch::Sender<bool>,
     /// The shared-memory adapter's thread (`None` with `--no-shm`, or once stopped).
     shm: parking_lot::Mutex<Option<orient_shm::ShmHandle>>,
+    /// The Foxglove server (`--foxglove`), started by [`App::start_foxglove`].
+    pub foxglove: Option<Arc<crate::foxglove::Foxglove>>,
+    /// The recorder (`--record`).
+    pub recorder: Option<Arc<crate::record::Recorder>>,
 }
 
 /// Mirrors shared-memory traffic into the daemon's metrics.
@@ -78,6 +82,18 @@ impl App {
         let metrics = Arc::new(Metrics::new());
         let hub = Arc::new(Hub::default());
         let mut sinks: Vec<Arc<dyn Sink>> = vec![hub.clone()];
+        let foxglove = config.foxglove.clone().map(crate::foxglove::Foxglove::new);
+        if let Some(f) = &foxglove {
+            sinks.push(f.clone());
+        }
+        let recorder = match &config.record {
+            None => None,
+            Some(rc) => {
+                let r = crate::record::Recorder::new(rc.clone(), metrics.record.clone())?;
+                sinks.push(r.clone());
+                Some(r)
+            }
+        };
         let pending_shm = match config.shm {
             Shm::Disabled => None,
             Shm::Enabled => {
@@ -105,6 +121,9 @@ impl App {
             sinks,
         ));
         let persist = Persistence::open(&config, engine.clone(), metrics.clone())?;
+        if let Some(r) = &recorder {
+            r.start(&engine)?;
+        }
         let shm = match pending_shm {
             None => None,
             Some(p) => {
@@ -128,6 +147,8 @@ impl App {
                 ready: AtomicBool::new(true),
                 shutdown,
                 shm: parking_lot::Mutex::new(shm),
+                foxglove,
+                recorder,
             }),
         })
     }
@@ -136,6 +157,15 @@ impl App {
     #[must_use]
     pub fn state(&self) -> Arc<AppState> {
         self.state.clone()
+    }
+
+    /// Starts the Foxglove server if `--foxglove` asked for one (on the
+    /// current tokio runtime) and returns the address it bound.
+    pub async fn start_foxglove(&self) -> anyhow::Result<Option<std::net::SocketAddr>> {
+        match &self.state.foxglove {
+            None => Ok(None),
+            Some(f) => Ok(Some(f.start(self.state.engine.clone()).await?)),
+        }
     }
 
     /// The router over this app's state.
@@ -205,6 +235,12 @@ impl App {
         }
         if let Some(shm) = state.shm.lock().take() {
             shm.shutdown();
+        }
+        if let Some(f) = &state.foxglove {
+            f.shutdown().await;
+        }
+        if let Some(r) = &state.recorder {
+            r.shutdown();
         }
         state.persist.shutdown()?;
         tracing::info!("state flushed; bye");

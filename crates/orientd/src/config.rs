@@ -101,6 +101,23 @@ pub struct RawConfig {
     /// Log filter, tracing's EnvFilter syntax (default "info"; RUST_LOG wins).
     #[arg(long, value_name = "FILTER")]
     pub log: Option<String>,
+    /// Serve the Foxglove WebSocket protocol on ADDR (e.g. 127.0.0.1:8765;
+    /// off by default). It has no authentication: a non-loopback address
+    /// needs --insecure.
+    #[arg(long, value_name = "ADDR")]
+    pub foxglove: Option<SocketAddr>,
+    /// Most messages per second on each Foxglove channel, and of each
+    /// stream's attitude topics in recordings (default 50).
+    #[arg(long, value_name = "HZ")]
+    pub foxglove_max_hz: Option<f64>,
+    /// Record every accepted sample batch and the attitudes as MCAP files
+    /// in DIR (off by default).
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
+    /// Size at which a recording file is closed and the next one begun, MiB
+    /// (default 256).
+    #[arg(long, value_name = "MIB")]
+    pub record_max_mb: Option<u64>,
 }
 
 /// The validated configuration.
@@ -134,6 +151,10 @@ pub struct Config {
     pub max_streams: usize,
     /// Log filter.
     pub log: String,
+    /// The Foxglove live server, if on.
+    pub foxglove: Option<crate::foxglove::FoxgloveConfig>,
+    /// Recording, if on.
+    pub record: Option<crate::record::RecordConfig>,
 }
 
 impl RawConfig {
@@ -165,6 +186,10 @@ impl RawConfig {
                 .shm_max_stream_services
                 .or(file.shm_max_stream_services),
             log: self.log.or(file.log),
+            foxglove: self.foxglove.or(file.foxglove),
+            foxglove_max_hz: self.foxglove_max_hz.or(file.foxglove_max_hz),
+            record: self.record.or(file.record),
+            record_max_mb: self.record_max_mb.or(file.record_max_mb),
         })
     }
 
@@ -216,7 +241,34 @@ impl RawConfig {
         if shm_max_stream_services > 1 << 20 {
             bail!("--shm-max-stream-services must be at most 1048576");
         }
+        let live_hz = raw.foxglove_max_hz.unwrap_or(50.0);
+        if !(live_hz.is_finite() && live_hz > 0.0 && live_hz <= 1000.0) {
+            bail!("--foxglove-max-hz must be > 0 and at most 1000");
+        }
+        let live_period = Duration::from_secs_f64(1.0 / live_hz);
+        if let Some(addr) = raw.foxglove
+            && !addr.ip().is_loopback()
+            && !raw.insecure
+        {
+            bail!(
+                "refusing to serve Foxglove (which has no authentication) on non-loopback address \
+                 {addr}: use a loopback address, or --insecure to accept the risk"
+            );
+        }
+        let record_max_mb = raw.record_max_mb.unwrap_or(256);
+        if !(1..=1 << 20).contains(&record_max_mb) {
+            bail!("--record-max-mb must be between 1 and 1048576");
+        }
         Ok(Config {
+            foxglove: raw.foxglove.map(|addr| crate::foxglove::FoxgloveConfig {
+                addr,
+                period: live_period,
+            }),
+            record: raw.record.map(|dir| crate::record::RecordConfig {
+                dir,
+                max_file_bytes: record_max_mb << 20,
+                attitude_period: live_period,
+            }),
             listen,
             data_dir: raw.data_dir.unwrap_or_else(|| PathBuf::from("./data")),
             durability: raw.durability.unwrap_or(Durability::Snapshot),
@@ -268,6 +320,8 @@ impl Config {
             request_timeout: Duration::from_secs(30),
             max_streams: 1_000_000,
             log: "warn".into(),
+            foxglove: None,
+            record: None,
         }
     }
 }

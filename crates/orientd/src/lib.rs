@@ -12,10 +12,13 @@ pub mod auth;
 pub mod config;
 pub mod convert;
 pub mod error;
+pub mod foxglove;
 pub mod http;
+pub mod live;
 pub mod metrics;
 pub mod panic;
 pub mod persist;
+pub mod record;
 pub mod ws;
 
 pub use app::{App, AppState};

@@ -56,6 +56,7 @@ async fn run(config: orientd::Config) -> anyhow::Result<()> {
     // sent as soon as it is read must be a graceful stop, not the default
     // action (death by signal).
     let shutdown = shutdown_signal()?;
+    app.start_foxglove().await?;
     let listener = tokio::net::TcpListener::bind(listen)
         .await
         .map_err(|e| anyhow::anyhow!("cannot listen on {listen}: {e}"))?;

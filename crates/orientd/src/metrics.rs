@@ -57,6 +57,8 @@ pub struct Metrics {
     pub persist_errors: Counter,
     /// HTTP responses by status.
     pub responses: Family<StatusLabels, Counter>,
+    /// The recorder's counters (`--record`).
+    pub record: crate::record::RecordStats,
     accepted_http: Counter,
     batches_http: Counter,
     /// Where the shared-memory totals come from, once the adapter runs.
@@ -208,6 +210,32 @@ impl Metrics {
             "HTTP responses by status",
             responses.clone(),
         );
+        let record = crate::record::RecordStats::default();
+        for (name, help, c) in [
+            (
+                "record_messages",
+                "Messages written to recording files",
+                &record.messages,
+            ),
+            (
+                "record_dropped",
+                "Batches not recorded because the recording writer was behind",
+                &record.dropped,
+            ),
+            (
+                "record_bytes",
+                "Bytes written to recording files",
+                &record.bytes,
+            ),
+            ("record_files", "Recording files begun", &record.files),
+            (
+                "record_errors",
+                "Recording write failures (each begins a new file)",
+                &record.errors,
+            ),
+        ] {
+            registry.register(name, help, c.clone());
+        }
         let http = TransportLabels {
             transport: "http".into(),
         };
@@ -228,6 +256,7 @@ impl Metrics {
             commit_duration,
             persist_errors,
             responses,
+            record,
             accepted_http,
             batches_http,
             shm,

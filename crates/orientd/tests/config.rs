@@ -129,3 +129,55 @@ fn shared_memory_settings_reach_the_config() {
     assert_eq!(c.shm_iox_prefix.as_deref(), Some("t_"));
     assert_eq!(c.shm_max_stream_services, 10);
 }
+
+#[test]
+fn foxglove_and_recording_are_off_by_default_and_validated() {
+    let c = parse(&[]).unwrap();
+    assert!(c.foxglove.is_none() && c.record.is_none());
+    let c = parse(&["--foxglove", "127.0.0.1:8765", "--record", "/tmp/r"]).unwrap();
+    let f = c.foxglove.expect("foxglove");
+    assert_eq!(f.addr.to_string(), "127.0.0.1:8765");
+    assert_eq!(f.period.as_millis(), 20, "50 Hz by default");
+    let r = c.record.expect("record");
+    assert_eq!(r.max_file_bytes, 256 << 20);
+    assert_eq!(r.attitude_period.as_millis(), 20);
+    // No authentication in the Foxglove protocol: loopback only, unless
+    // --insecure, even with an auth file.
+    let auth = deploy("auth.example.toml");
+    let err = parse(&[
+        "--foxglove",
+        "0.0.0.0:8765",
+        "--auth-file",
+        auth.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(err.to_string().contains("--insecure"), "{err}");
+    assert!(parse(&["--foxglove", "0.0.0.0:8765", "--insecure"]).is_ok());
+    for bad in [
+        &["--foxglove-max-hz", "0"][..],
+        &["--foxglove-max-hz", "2000"],
+        &["--record-max-mb", "0"],
+    ] {
+        assert!(parse(bad).is_err(), "{bad:?}");
+    }
+    let c = parse(&["--foxglove-max-hz", "10", "--record-max-mb", "3"]).unwrap();
+    assert!(c.foxglove.is_none());
+    assert_eq!(c.record.map(|r| r.max_file_bytes), None);
+}
+
+#[test]
+fn foxglove_and_recording_are_read_from_the_toml_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("o.toml");
+    std::fs::write(
+        &file,
+        "foxglove = \"127.0.0.1:9000\"\nfoxglove_max_hz = 10.0\nrecord = \"/tmp/rec\"\nrecord_max_mb = 3\n",
+    )
+    .unwrap();
+    let c = parse(&["--config", file.to_str().unwrap()]).unwrap();
+    assert_eq!(c.foxglove.as_ref().unwrap().addr.port(), 9000);
+    assert_eq!(c.foxglove.unwrap().period.as_millis(), 100);
+    let r = c.record.unwrap();
+    assert_eq!(r.dir, PathBuf::from("/tmp/rec"));
+    assert_eq!(r.max_file_bytes, 3 << 20);
+}
