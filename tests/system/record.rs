@@ -155,13 +155,10 @@ fn as_f64s(v: &Value) -> Vec<f64> {
         .collect()
 }
 
-#[test]
-fn a_recording_holds_every_accepted_batch_and_is_whole_after_sigterm() {
-    let Some(py) = pyenv::python() else { return };
-    let dir = tempfile::tempdir().expect("tempdir");
-    let rec = dir.path().join("rec");
-    let mut d = Orientd::start(
-        &dir.path().join("data"),
+/// A daemon recording into `rec` with files of 1 MiB.
+fn start_recording(dir: &Path, rec: &Path) -> Orientd {
+    Orientd::start(
+        &dir.join("data"),
         &[
             "--no-shm",
             "--durability",
@@ -171,7 +168,15 @@ fn a_recording_holds_every_accepted_batch_and_is_whole_after_sigterm() {
             "--record-max-mb",
             "1",
         ],
-    );
+    )
+}
+
+#[test]
+fn a_recording_holds_every_accepted_batch_and_is_whole_after_sigterm() {
+    let Some(py) = pyenv::python() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let rec = dir.path().join("rec");
+    let mut d = start_recording(dir.path(), &rec);
     let http = reqwest::blocking::Client::new();
     let base = d.base();
     put(
@@ -299,18 +304,7 @@ fn after_kill_9_the_files_read_up_to_the_last_chunk() {
     let Some(py) = pyenv::python() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
     let rec = dir.path().join("rec");
-    let mut d = Orientd::start(
-        &dir.path().join("data"),
-        &[
-            "--no-shm",
-            "--durability",
-            "none",
-            "--record",
-            rec.to_str().unwrap(),
-            "--record-max-mb",
-            "1",
-        ],
-    );
+    let mut d = start_recording(dir.path(), &rec);
     let http = reqwest::blocking::Client::new();
     let base = d.base();
     put(&http, &base, "crash", json!({}));

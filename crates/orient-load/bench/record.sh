@@ -7,13 +7,16 @@
 # it, bytes written per accepted sample, dropped batches) and keeps the
 # reports in OUT (default: a new temp dir).
 #   crates/orient-load/bench/record.sh [OUT] [ROUNDS]
+# PROFILE=dev uses the dev build (target/debug) instead of release.
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 OUT=${1:-$(mktemp -d /tmp/orient-record.XXXXXX)}
 ROUNDS=${2:-3}
+PROFILE=${PROFILE:-release}
 mkdir -p "$OUT"
-cargo build --release -q -p orientd -p orient-load
-echo "commit $(git rev-parse --short HEAD), $(nproc) CPUs, load average: $(cut -d' ' -f1-3 /proc/loadavg), reports in $OUT" >&2
+if [ "$PROFILE" = release ]; then BIN=target/release; else BIN=target/debug; fi
+cargo build --profile "$PROFILE" -q -p orientd -p orient-load
+echo "commit $(git rev-parse --short HEAD), profile $PROFILE, $(nproc) CPUs, load average: $(cut -d' ' -f1-3 /proc/loadavg), reports in $OUT" >&2
 echo "| run | accepted samples/s | vs. plain | bytes written / sample | dropped batches |"
 echo "|---|---|---|---|---|"
 plain=0
@@ -23,12 +26,12 @@ run() { # NAME ROUND [--record]
   mkdir -p "$d"
   local rec=()
   if [ "$name" = record ]; then rec=(--record "$d/rec"); fi
-  target/release/orientd --listen 127.0.0.1:0 --durability none --no-shm --data-dir "$d/data" --log warn "${rec[@]}" >"$d/out" 2>"$d/err" &
+  $BIN/orientd --listen 127.0.0.1:0 --durability none --no-shm --data-dir "$d/data" --log warn "${rec[@]}" >"$d/out" 2>"$d/err" &
   local pid=$!
   for _ in $(seq 100); do grep -q listening "$d/out" 2>/dev/null && break; sleep 0.05; done
   local url; url=$(sed -n 's/^listening on //p' "$d/out")
   local rc=0
-  target/release/orient-load --url "$url" --streams 100 --batch 1000 --encoding protobuf --pace max \
+  $BIN/orient-load --url "$url" --streams 100 --batch 1000 --encoding protobuf --pace max \
     --duration-s 10 --connections 8 --freshness-streams 0 --keep-streams --progress never \
     --json "$d/report.json" >"$d/summary.txt" 2>&1 || rc=$?
   curl -s "$url/metrics" >"$d/metrics.txt" || true

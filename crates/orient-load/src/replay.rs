@@ -406,7 +406,6 @@ pub fn run(args: &ReplayArgs) -> Result<ReplayReport, ReplayError> {
         token: args.token.clone(),
     };
     let wanted = |topic: &str| args.topics.is_empty() || args.topics.iter().any(|t| t == topic);
-    let stream_for = |recorded: &str| args.stream.clone().unwrap_or_else(|| recorded.to_string());
 
     let mut report = ReplayReport::default();
     let mut live: HashMap<String, Live> = HashMap::new();
@@ -447,11 +446,7 @@ pub fn run(args: &ReplayArgs) -> Result<ReplayReport, ReplayError> {
             Source::Other => {}
             Source::Samples { id, config } => {
                 kinds.0 = true;
-                let target = sources
-                    .entry(id.clone())
-                    .or_insert_with(|| stream_for(&id))
-                    .clone();
-                check_one_target(args, &sources)?;
+                let target = target_of(args, &mut sources, &id, &id)?;
                 let l = live
                     .entry(target.clone())
                     .or_insert_with(|| Live::new(target.clone(), topic.clone()));
@@ -482,12 +477,7 @@ pub fn run(args: &ReplayArgs) -> Result<ReplayReport, ReplayError> {
             }
             Source::Imu => {
                 kinds.1 = true;
-                let id = stream_id_for_topic(&topic);
-                let target = sources
-                    .entry(topic.clone())
-                    .or_insert_with(|| stream_for(&id))
-                    .clone();
-                check_one_target(args, &sources)?;
+                let target = target_of(args, &mut sources, &topic, &stream_id_for_topic(&topic))?;
                 let l = live
                     .entry(target.clone())
                     .or_insert_with(|| Live::new(target.clone(), topic.clone()));
@@ -567,11 +557,23 @@ pub fn run(args: &ReplayArgs) -> Result<ReplayReport, ReplayError> {
     Ok(report)
 }
 
-/// `--stream` names one stream: refuse a second source.
-fn check_one_target(
+/// The daemon stream that the recorded `source` (a recorded stream id or a
+/// ROS topic) replays into: `--stream`, or `default_id`. `--stream` names one
+/// stream, so a second source is refused.
+fn target_of(
     args: &ReplayArgs,
-    sources: &HashMap<String, String>,
-) -> Result<(), ReplayError> {
+    sources: &mut HashMap<String, String>,
+    source: &str,
+    default_id: &str,
+) -> Result<String, ReplayError> {
+    let target = sources
+        .entry(source.to_string())
+        .or_insert_with(|| {
+            args.stream
+                .clone()
+                .unwrap_or_else(|| default_id.to_string())
+        })
+        .clone();
     if args.stream.is_some() && sources.len() > 1 {
         let mut names: Vec<&String> = sources.keys().collect();
         names.sort();
@@ -579,7 +581,7 @@ fn check_one_target(
             "--stream names one stream but the file has several sources ({names:?}): choose one with --topic"
         )));
     }
-    Ok(())
+    Ok(target)
 }
 
 fn flush_ros(daemon: &Daemon, l: &mut Live) -> Result<(), ReplayError> {
