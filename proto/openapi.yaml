@@ -45,6 +45,8 @@ tags:
     description: Attitudes, forces and the WebSocket push.
   - name: operations
     description: Health, readiness and metrics.
+  - name: dashboard
+    description: The dashboard at `GET /` and the documents it reads.
 paths:
   /healthz:
     get:
@@ -413,6 +415,15 @@ paths:
         documents are coalesced). The server closes the socket (1001) when the
         stream is deleted or the daemon shuts down; messages from the client
         are ignored.
+
+        Browsers cannot set `Authorization` on a WebSocket, so with auth on the
+        handshake may carry the token as a subprotocol instead: the client
+        offers `Sec-WebSocket-Protocol: orientd.v1, bearer.TOKEN` and the
+        server selects `orientd.v1` (it never echoes the `bearer.` entry). An
+        `Authorization` header, when present, is the one checked. A missing or
+        unknown token is 401, one without `read` 403, as for headers. The
+        token must then be an HTTP token (RFC 9110 `tchar`s), as every
+        subprotocol is.
       security:
         - bearer: [read]
       parameters:
@@ -427,11 +438,116 @@ paths:
             default: 50
       responses:
         "101":
-          description: Switching protocols; attitude documents follow.
+          description: |
+            Switching protocols; attitude documents follow. When the client
+            offered `orientd.v1`, the answer's `Sec-WebSocket-Protocol` is
+            `orientd.v1`.
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "403": { $ref: "#/components/responses/Forbidden" }
         "404": { $ref: "#/components/responses/NotFound" }
+  /:
+    get:
+      tags: [dashboard]
+      operationId: dashboardPage
+      summary: The dashboard for people (HTML; always open).
+      description: |
+        The page is static and open even with `--auth-file`; everything it
+        shows comes from the authorised routes (with auth on it asks for a
+        token, keeps it in the tab's sessionStorage and sends it as
+        `Authorization: Bearer` and as the WebSocket subprotocol
+        `bearer.TOKEN`). Every dashboard answer carries
+        `Content-Security-Policy` (no inline script; scripts, styles and
+        connections only from the daemon) and `X-Content-Type-Options: nosniff`.
+      security: []
+      responses:
+        "200":
+          description: The page.
+          headers:
+            Content-Security-Policy: { $ref: "#/components/headers/DashboardCsp" }
+            X-Content-Type-Options: { $ref: "#/components/headers/NoSniff" }
+          content:
+            text/html:
+              schema: { type: string }
+  /dashboard/{file}:
+    parameters:
+      - name: file
+        in: path
+        required: true
+        description: |
+          One of the page's files (`app.js`, `api.js`, `scene.js`, `plots.js`,
+          `style.css`, `favicon.svg`, the vendored `three.module.js`,
+          `three.core.js`, `OrbitControls.js`, `uPlot.esm.js`, `uPlot.min.css`
+          and their licences `LICENSE.three`, `LICENSE.uplot`, `VERSIONS`),
+          all embedded in the binary.
+        schema: { type: string }
+    get:
+      tags: [dashboard]
+      operationId: dashboardFile
+      summary: A file of the dashboard (always open).
+      security: []
+      responses:
+        "200":
+          description: The file, with its media type (`text/javascript`, `text/css`, `image/svg+xml`, `text/plain`).
+          headers:
+            Content-Security-Policy: { $ref: "#/components/headers/DashboardCsp" }
+            X-Content-Type-Options: { $ref: "#/components/headers/NoSniff" }
+          content:
+            text/javascript:
+              schema: { type: string }
+            text/css:
+              schema: { type: string }
+        "404": { $ref: "#/components/responses/NoRoute" }
+  /v1/dashboard/streams:
+    get:
+      tags: [dashboard]
+      operationId: dashboardStreams
+      summary: One page of the stream list, filtered, for the dashboard.
+      description: |
+        The streams whose id contains `filter` (ASCII case-insensitive), by
+        id, `limit` of them from `offset`, each with its description and the
+        seconds since it last accepted a sample (the daemon's clock: `null`
+        when it accepted none since the daemon started or since the stream
+        was replaced).
+      security:
+        - bearer: [read]
+      parameters:
+        - name: filter
+          in: query
+          required: false
+          schema: { type: string, maxLength: 128 }
+        - name: offset
+          in: query
+          required: false
+          schema: { type: integer, minimum: 0, default: 0 }
+        - name: limit
+          in: query
+          required: false
+          schema: { type: integer, minimum: 1, maximum: 500, default: 50 }
+      responses:
+        "200":
+          description: The page.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/DashboardStreamPage" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+  /v1/dashboard/health:
+    get:
+      tags: [dashboard]
+      operationId: dashboardHealth
+      summary: The daemon at a glance, for the dashboard.
+      security:
+        - bearer: [read]
+      responses:
+        "200":
+          description: Uptime, durability, counters.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/DashboardHealth" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 components:
   securitySchemes:
     bearer:
@@ -443,6 +559,15 @@ components:
         PUT/PATCH/DELETE of streams). No or unknown token: 401; a token
         without the scope: 403. Without `--auth-file` the API is open.
         `/healthz` and `/readyz` are always open.
+  headers:
+    DashboardCsp:
+      description: |
+        `default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self';
+        connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'`
+      schema: { type: string }
+    NoSniff:
+      description: Always `nosniff`.
+      schema: { type: string, const: nosniff }
   parameters:
     StreamId:
       name: id
@@ -699,6 +824,48 @@ components:
           minimum: 0
           maximum: 18446744073709551615
         counters: { $ref: "#/components/schemas/Counters" }
+    DashboardStreamPage:
+      type: object
+      required: [total, matched, offset, limit, streams]
+      properties:
+        total: { type: integer, minimum: 0, description: Streams held. }
+        matched: { type: integer, minimum: 0, description: Streams whose id contains the filter. }
+        offset: { type: integer, minimum: 0 }
+        limit: { type: integer, minimum: 1 }
+        streams:
+          type: array
+          items:
+            allOf:
+              - $ref: "#/components/schemas/StreamDescription"
+              - type: object
+                required: [t_ns, age_s]
+                properties:
+                  t_ns:
+                    description: The newest accepted sample's time (`null` before the first).
+                    oneOf: [{ $ref: "#/components/schemas/TimeNs" }, { type: "null" }]
+                  age_s:
+                    description: Seconds since the newest sample was accepted (`null`, see above).
+                    type: [number, "null"]
+    DashboardHealth:
+      type: object
+      required: [version, uptime_s, durability, snapshot_interval_ms, auth, shm, streams, ws_clients, samples_accepted, persist_errors]
+      properties:
+        version: { type: string }
+        uptime_s: { type: number, minimum: 0 }
+        durability: { type: string, enum: [none, snapshot, sync] }
+        snapshot_interval_ms: { type: integer, minimum: 0 }
+        auth: { type: boolean, description: Whether `--auth-file` is in force. }
+        shm: { type: boolean, description: Whether the shared-memory services are open. }
+        streams: { type: integer, minimum: 0 }
+        ws_clients: { type: integer, minimum: 0 }
+        samples_accepted:
+          description: Samples accepted since start, by transport (as `orientd_samples_accepted_total`).
+          type: object
+          required: [http, shm]
+          properties:
+            http: { type: integer, minimum: 0 }
+            shm: { type: integer, minimum: 0 }
+        persist_errors: { type: integer, minimum: 0 }
     StreamList:
       type: object
       required: [streams]

@@ -5,6 +5,7 @@
 
 mod support;
 
+mod dashboard;
 mod foxglove;
 mod http_parser;
 mod pyenv;

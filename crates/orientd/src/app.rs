@@ -24,6 +24,10 @@ pub struct AppState {
     pub hub: Arc<Hub>,
     /// Durability driver.
     pub persist: Persistence,
+    /// When each stream last accepted a sample (for the dashboard).
+    pub arrivals: Arc<crate::dashboard::Arrivals>,
+    /// When this daemon was built (its uptime's start).
+    pub started: std::time::Instant,
     /// False once shutdown has begun (`/readyz` answers 503).
     ready: AtomicBool,
     /// Flips to true at shutdown; long-lived tasks (WebSockets) watch it.
@@ -81,7 +85,8 @@ impl App {
     pub fn build(config: Config) -> anyhow::Result<Self> {
         let metrics = Arc::new(Metrics::new());
         let hub = Arc::new(Hub::default());
-        let mut sinks: Vec<Arc<dyn Sink>> = vec![hub.clone()];
+        let arrivals = Arc::new(crate::dashboard::Arrivals::default());
+        let mut sinks: Vec<Arc<dyn Sink>> = vec![hub.clone(), arrivals.clone()];
         let foxglove = config.foxglove.clone().map(crate::foxglove::Foxglove::new);
         if let Some(f) = &foxglove {
             sinks.push(f.clone());
@@ -144,6 +149,8 @@ impl App {
                 metrics,
                 hub,
                 persist,
+                arrivals,
+                started: std::time::Instant::now(),
                 ready: AtomicBool::new(true),
                 shutdown,
                 shm: parking_lot::Mutex::new(shm),

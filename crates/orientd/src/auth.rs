@@ -69,9 +69,29 @@ pub enum AuthDecision {
     Forbidden(String),
 }
 
+/// The WebSocket subprotocol the daemon selects when a client offers it.
+pub const WS_PROTOCOL: &str = "orientd.v1";
+
+/// The prefix of the WebSocket subprotocol that carries a token
+/// (`bearer.TOKEN`), for browsers, which cannot set `Authorization` on a
+/// WebSocket. It is read, never selected.
+pub const WS_BEARER_PREFIX: &str = "bearer.";
+
+/// The token of the first `bearer.TOKEN` entry among `Sec-WebSocket-Protocol`
+/// header values (each a comma-separated list), or `None`.
+pub fn subprotocol_token<'a>(values: impl Iterator<Item = &'a [u8]>) -> Option<&'a [u8]> {
+    let prefix = WS_BEARER_PREFIX.as_bytes();
+    values
+        .flat_map(|v| v.split(|&b| b == b','))
+        .map(<[u8]>::trim_ascii)
+        .find_map(|p| p.strip_prefix(prefix))
+        .filter(|t| !t.is_empty())
+}
+
 /// The token of a `Bearer` credential (RFC 6750 §2.1: `"Bearer" 1*SP
 /// b64token`; the scheme is case-insensitive, RFC 9110 §11.1), or `None`.
-fn bearer_token(header: &[u8]) -> Option<&[u8]> {
+#[must_use]
+pub fn bearer_token(header: &[u8]) -> Option<&[u8]> {
     const SCHEME: &[u8] = b"bearer";
     if header.len() <= SCHEME.len() || !header[..SCHEME.len()].eq_ignore_ascii_case(SCHEME) {
         return None;
@@ -144,7 +164,14 @@ impl AuthTable {
     /// Checks an `Authorization` header value for `scope`.
     #[must_use]
     pub fn check(&self, authorization: Option<&[u8]>, scope: Scope) -> AuthDecision {
-        let Some(token) = authorization.and_then(bearer_token) else {
+        self.check_token(authorization.and_then(bearer_token), scope)
+    }
+
+    /// Checks a presented token (from `Authorization` or a WebSocket
+    /// subprotocol) for `scope`.
+    #[must_use]
+    pub fn check_token(&self, token: Option<&[u8]>, scope: Scope) -> AuthDecision {
+        let Some(token) = token else {
             return AuthDecision::Unauthenticated;
         };
         let d = sha256(token);
@@ -229,6 +256,25 @@ mod tests {
                 "{bad:?}"
             );
         }
+    }
+
+    #[test]
+    fn the_token_comes_from_the_bearer_subprotocol() {
+        let tok = |vals: &[&'static str]| subprotocol_token(vals.iter().map(|v| v.as_bytes()));
+        assert_eq!(
+            tok(&["orientd.v1, bearer.reader-secret-0123456789"]),
+            Some(&b"reader-secret-0123456789"[..])
+        );
+        assert_eq!(
+            tok(&["orientd.v1", "bearer.abc"]),
+            Some(&b"abc"[..]),
+            "several header lines"
+        );
+        assert_eq!(tok(&["bearer.abc,orientd.v1"]), Some(&b"abc"[..]));
+        assert_eq!(tok(&["orientd.v1"]), None);
+        assert_eq!(tok(&["orientd.v1, bearer."]), None);
+        assert_eq!(tok(&["Bearer abc"]), None);
+        assert_eq!(tok(&[]), None);
     }
 
     #[test]

@@ -47,6 +47,7 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/v1/streams/{id}/history", get(get_history))
         .route("/v1/streams/{id}/ws", get(ws_attitude))
         .route("/metrics", get(metrics))
+        .merge(crate::dashboard::api_routes())
         .route_layer(axum::middleware::from_fn_with_state(
             state.clone(),
             authorize,
@@ -54,6 +55,7 @@ pub fn router(state: Arc<AppState>) -> Router {
     Router::new()
         .route("/healthz", get(healthz))
         .route("/readyz", get(readyz))
+        .merge(crate::dashboard::page_routes())
         .merge(api)
         .fallback(no_route)
         .method_not_allowed_fallback(method_not_allowed)
@@ -83,6 +85,10 @@ pub const ROUTES: &[(&str, &str)] = &[
     ("get", "/v1/streams/{id}/forces"),
     ("get", "/v1/streams/{id}/history"),
     ("get", "/v1/streams/{id}/ws"),
+    ("get", "/"),
+    ("get", "/dashboard/{file}"),
+    ("get", "/v1/dashboard/streams"),
+    ("get", "/v1/dashboard/health"),
 ];
 
 async fn no_route(uri: Uri) -> ApiError {
@@ -121,11 +127,19 @@ async fn authorize(State(st): State<Arc<AppState>>, req: Request, next: Next) ->
     } else {
         Scope::Admin
     };
-    let hdr = req
-        .headers()
-        .get(header::AUTHORIZATION)
-        .map(|v| v.as_bytes());
-    match table.check(hdr, scope) {
+    // A browser cannot set `Authorization` on a WebSocket: its handshake may
+    // carry the token as the `bearer.TOKEN` subprotocol instead.
+    let token = match req.headers().get(header::AUTHORIZATION) {
+        Some(v) => crate::auth::bearer_token(v.as_bytes()),
+        None if is_websocket_upgrade(req.headers()) => crate::auth::subprotocol_token(
+            req.headers()
+                .get_all(header::SEC_WEBSOCKET_PROTOCOL)
+                .iter()
+                .map(axum::http::HeaderValue::as_bytes),
+        ),
+        None => None,
+    };
+    match table.check_token(token, scope) {
         AuthDecision::Allow(_) => next.run(req).await,
         AuthDecision::Unauthenticated => ApiError::Unauthenticated.into_response(),
         AuthDecision::Forbidden(token) => ApiError::Forbidden {
@@ -138,6 +152,12 @@ async fn authorize(State(st): State<Arc<AppState>>, req: Request, next: Next) ->
         }
         .into_response(),
     }
+}
+
+/// Whether the request asks for a WebSocket (`Upgrade: websocket`).
+fn is_websocket_upgrade(h: &HeaderMap) -> bool {
+    h.get(header::UPGRADE)
+        .is_some_and(|v| v.as_bytes().eq_ignore_ascii_case(b"websocket"))
 }
 
 /// A validated `{id}` path segment.
@@ -581,7 +601,9 @@ async fn ws_attitude(
         )));
     }
     let upgrade = upgrade
-        .map_err(|e| ApiError::BadRequest(format!("not a WebSocket upgrade: {}", e.body_text())))?;
+        .map_err(|e| ApiError::BadRequest(format!("not a WebSocket upgrade: {}", e.body_text())))?
+        // Selected when offered (never the `bearer.` one, which carries a secret).
+        .protocols([crate::auth::WS_PROTOCOL]);
     let rx = st
         .hub
         .subscribe(id.as_str(), || st.engine.attitude(id.as_str()))?;

@@ -11,6 +11,7 @@ pub mod app;
 pub mod auth;
 pub mod config;
 pub mod convert;
+pub mod dashboard;
 pub mod error;
 pub mod foxglove;
 pub mod http;

@@ -8,6 +8,8 @@
 //! (tests/common), never with orient-core.
 
 mod common;
+#[path = "http_contract/dashboard.rs"]
+mod dashboard;
 #[path = "http_contract/estimation.rs"]
 mod estimation;
 #[path = "http_contract/hardening.rs"]
@@ -1797,6 +1799,10 @@ async fn auth_scopes_per_route() {
         ("GET", "/v1/streams/s/forces", None, vec![], Some("read")),
         ("GET", "/v1/streams/s/ws", None, vec![], Some("read")),
         ("GET", "/v1/streams/nope", None, vec![], Some("read")),
+        ("GET", "/", None, vec![], None),
+        ("GET", "/dashboard/app.js", None, vec![], None),
+        ("GET", "/v1/dashboard/streams", None, vec![], Some("read")),
+        ("GET", "/v1/dashboard/health", None, vec![], Some("read")),
         (
             "POST",
             "/v1/streams/s/samples",
@@ -2003,7 +2009,10 @@ async fn unknown_routes_and_wrong_methods_are_problems() {
     let d = Daemon::new();
     d.put("s", &json!({})).await;
     let cases = [
-        ("GET", "/", 404),
+        ("GET", "/index.html", 404),
+        ("POST", "/", 405),
+        ("GET", "/dashboard", 404),
+        ("GET", "/dashboard/vendor/three.core.js", 404),
         ("GET", "/nope", 404),
         ("GET", "/v1", 404),
         ("GET", "/v2/streams", 404),

@@ -38,6 +38,9 @@ fn operations(spec: &Value) -> Vec<(String, String, Value)> {
     out
 }
 
+/// The paths open with auth on (CONTRACT.md: health, readiness, the dashboard page).
+const OPEN: [&str; 4] = ["/healthz", "/readyz", "/", "/dashboard/{file}"];
+
 fn routes() -> BTreeSet<(String, String)> {
     orientd::http::ROUTES
         .iter()
@@ -143,10 +146,11 @@ fn refs_resolve_errors_are_problems_and_scopes_follow_the_contract() {
                 assert!(is_problem, "{what} {code}: not a Problem schema");
             }
         }
-        // Security: /healthz and /readyz open; otherwise read for GET, write
-        // for sample POSTs, admin for PUT/PATCH/DELETE.
+        // Security: /healthz, /readyz and the dashboard's page and files
+        // open; otherwise read for GET, write for sample POSTs, admin for
+        // PUT/PATCH/DELETE.
         let scopes = &op["security"];
-        if path == "/healthz" || path == "/readyz" {
+        if OPEN.contains(&path.as_str()) {
             assert_eq!(*scopes, json!([]), "{what} must be open");
         } else {
             let want = match method.as_str() {
@@ -194,7 +198,7 @@ async fn routes_are_what_the_router_serves_and_answers_are_declared() {
     let served = routes();
     let paths: BTreeSet<String> = served.iter().map(|(_, p)| p.clone()).collect();
     for path in &paths {
-        let concrete = path.replace("{id}", "x");
+        let concrete = path.replace("{id}", "x").replace("{file}", "app.js");
         for method in ["get", "put", "post", "patch", "delete"] {
             // A fresh "x" for each call (DELETE removes it).
             d.put("x", &json!({})).await;

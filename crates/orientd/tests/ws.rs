@@ -407,6 +407,82 @@ async fn the_ws_needs_the_read_scope_when_auth_is_on() {
     s.shutdown().await.unwrap();
 }
 
+/// Handshakes offering `protocols` as `Sec-WebSocket-Protocol` (and no
+/// `Authorization`): the socket and the protocol the server selected.
+async fn connect_offering(
+    s: &Server,
+    path: &str,
+    protocols: &str,
+) -> Result<(Ws, Option<String>), tungstenite::Error> {
+    let mut req = format!("ws://{}{path}", s.addr)
+        .into_client_request()
+        .unwrap();
+    req.headers_mut()
+        .insert("sec-websocket-protocol", protocols.parse().unwrap());
+    let (ws, resp) = tokio::time::timeout(PATIENCE, tokio_tungstenite::connect_async(req))
+        .await
+        .expect("handshake did not finish")?;
+    assert_eq!(resp.status(), 101);
+    let selected = resp
+        .headers()
+        .get_all("sec-websocket-protocol")
+        .iter()
+        .map(|v| v.to_str().unwrap().to_string())
+        .collect::<Vec<_>>();
+    assert!(selected.len() <= 1, "{selected:?}");
+    Ok((ws, selected.into_iter().next()))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn browsers_send_the_token_as_the_bearer_subprotocol_and_get_orientd_v1() {
+    const READ: &str = "reader-secret-0123456789";
+    const ADMIN: &str = "admin-secret-0123456789";
+    let mut config = orientd::Config::for_tests();
+    config.auth = Some(
+        orientd::auth::AuthTable::parse(&format!(
+            "[[token]]\nname = \"r\"\ntoken = \"{READ}\"\nscopes = [\"read\"]\n\
+             [[token]]\nname = \"a\"\ntoken = \"{ADMIN}\"\nscopes = [\"admin\", \"write\"]\n"
+        ))
+        .unwrap(),
+    );
+    let s = start(config).await;
+    s.d.as_token(Some(ADMIN)).put("s", &json!({})).await;
+    s.d.as_token(Some(ADMIN))
+        .post_ok("s", &[(5, [0.0, 0.0, 1.0])])
+        .await;
+    // Accepted: orientd.v1 selected, never the token; documents follow.
+    let (mut ws, selected) =
+        connect_offering(&s, "/v1/streams/s/ws", &format!("orientd.v1, bearer.{READ}"))
+            .await
+            .unwrap();
+    assert_eq!(selected.as_deref(), Some("orientd.v1"));
+    assert_eq!(next_doc(&mut ws).await.unwrap()["samples"], 1);
+    // Refused as with headers: no token, an unknown one, one without `read`.
+    for (offer, status) in [
+        ("orientd.v1".to_string(), 401),
+        (format!("orientd.v1, bearer.{READ}x"), 401),
+        ("orientd.v1, bearer.".to_string(), 401),
+        (format!("orientd.v1, bearer.{ADMIN}"), 403),
+    ] {
+        let e = connect_offering(&s, "/v1/streams/s/ws", &offer)
+            .await
+            .map(|_| ())
+            .unwrap_err();
+        assert_eq!(refused(e).0, status, "{offer}");
+    }
+    // Without auth, offering orientd.v1 still selects it; offering nothing selects nothing.
+    s.shutdown().await.unwrap();
+    let open = start(orientd::Config::for_tests()).await;
+    open.d.put("s", &json!({})).await;
+    let (_, selected) = connect_offering(&open, "/v1/streams/s/ws", "orientd.v1")
+        .await
+        .unwrap();
+    assert_eq!(selected.as_deref(), Some("orientd.v1"));
+    let mut ws = open.connect("/v1/streams/s/ws").await.unwrap();
+    next_doc(&mut ws).await.unwrap();
+    open.shutdown().await.unwrap();
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn deleting_the_stream_closes_the_socket() {
     let s = start(orientd::Config::for_tests()).await;
