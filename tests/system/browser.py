@@ -24,6 +24,7 @@ from PIL import Image
 from selenium import webdriver
 from selenium.webdriver.chrome.service import Service
 from selenium.webdriver.common.by import By
+from selenium.webdriver.common.keys import Keys
 
 driver = None
 
@@ -103,8 +104,11 @@ def handle(cmd):
         return True
     if c == "type":
         el = driver.find_element(By.CSS_SELECTOR, cmd["css"])
-        el.clear()
-        el.send_keys(cmd["text"])
+        # Select and delete by keys (WebDriver's clear() fires no `input` event).
+        el.send_keys(Keys.CONTROL, "a")
+        el.send_keys(Keys.BACKSPACE)
+        if cmd["text"]:
+            el.send_keys(cmd["text"])
         return True
     if c == "shot":
         return shot(cmd)

@@ -602,8 +602,9 @@ fn with_auth_the_dashboard_asks_for_a_token_and_the_websocket_takes_it_as_a_subp
     assert_eq!(hs, json!({"with": "open orientd.v1", "without": "refused"}));
     // The only console errors are the refusals this test provoked.
     for m in b.severe_logs() {
+        // Chromium words a refused WebSocket handshake without the status.
         assert!(
-            m.contains("401") || m.contains("403"),
+            m.contains("401") || m.contains("403") || m.contains("HTTP Authentication failed"),
             "unexpected console error: {m}"
         );
         assert!(!m.contains(READER), "a console message shows the token: {m}");
