@@ -40,56 +40,21 @@ const PATIENCE_S: f64 = 60.0;
 const READER: &str = "dash-reader-secret-0123456789";
 const WRITER: &str = "dash-writer-secret-0123456789";
 
-fn which(name: &str) -> Option<PathBuf> {
-    let path = std::env::var_os("PATH").unwrap_or_default();
-    std::env::split_paths(&path)
-        .chain(["/usr/bin".into(), "/usr/lib/chromium".into()])
-        .map(|d| d.join(name))
-        .find(|p| p.is_file())
-}
-
-fn is_root() -> bool {
-    Command::new("id")
-        .arg("-u")
-        .output()
-        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
-}
-
 /// Chromium and its driver, installing Debian's packages when allowed.
 fn ensure_chromium() -> (PathBuf, PathBuf) {
-    let found = || Some((which("chromium")?, which("chromedriver")?));
+    let found = || Some((support::which("chromium")?, support::which("chromedriver")?));
     if let Some(f) = found() {
         return f;
     }
-    let allowed = std::env::var_os("CI").is_some_and(|v| !v.is_empty() && v != "false")
-        || std::env::var_os("ORIENTD_TEST_INSTALL").is_some_and(|v| v == "1");
     assert!(
-        allowed && is_root(),
+        support::may_install(),
         "chromium is not installed and this test may not install it (needs root and CI=true \
          or ORIENTD_TEST_INSTALL=1): run `apt-get install -y chromium chromium-driver` and re-run"
     );
-    let install = || {
-        Command::new("apt-get")
-            .args([
-                "-o",
-                "DPkg::Lock::Timeout=300",
-                "install",
-                "-y",
-                "--no-install-recommends",
-                "chromium",
-                "chromium-driver",
-            ])
-            .env("DEBIAN_FRONTEND", "noninteractive")
-            .status()
-            .is_ok_and(|s| s.success())
-    };
-    if !install() {
-        // The package lists may be missing or stale on a fresh machine.
-        let _ = Command::new("apt-get")
-            .args(["-o", "DPkg::Lock::Timeout=300", "update"])
-            .status();
-        assert!(install(), "apt-get install chromium chromium-driver failed");
-    }
+    assert!(
+        support::apt_install(&[&["chromium", "chromium-driver"]]),
+        "apt-get install chromium chromium-driver failed"
+    );
     found().expect("chromium and chromedriver after installing them")
 }
 
@@ -123,13 +88,19 @@ fn venv() -> PathBuf {
     };
     run(
         "python3 -m venv",
-        Command::new("python3").args(["-m", "venv", "--clear"]).arg(&dir),
+        Command::new("python3")
+            .args(["-m", "venv", "--clear"])
+            .arg(&dir),
     );
     run(
         "pip install selenium pillow",
         Command::new(dir.join("bin/pip")).args(["install", "--quiet", SELENIUM, PILLOW]),
     );
-    assert!(ready(), "selenium and pillow do not import from {}", dir.display());
+    assert!(
+        ready(),
+        "selenium and pillow do not import from {}",
+        dir.display()
+    );
     py
 }
 
@@ -427,7 +398,9 @@ fn page_matches_http(b: &mut Browser, doc: &Value) {
     ));
     for k in ["roll", "pitch", "yaw"] {
         let shown: f64 = b
-            .eval(&format!("return document.getElementById('{k}').dataset.rad"))
+            .eval(&format!(
+                "return document.getElementById('{k}').dataset.rad"
+            ))
             .as_str()
             .unwrap()
             .parse()
@@ -454,7 +427,10 @@ fn fits_width(b: &mut Browser) {
         r[1].as_u64().unwrap(),
         r[2].as_u64().unwrap(),
     );
-    assert!(scroll <= inner, "page {scroll} px wide in a {inner} px viewport");
+    assert!(
+        scroll <= inner,
+        "page {scroll} px wide in a {inner} px viewport"
+    );
     assert!(scene >= 200, "3D view only {scene} px wide");
 }
 
@@ -468,18 +444,32 @@ fn the_dashboard_lists_the_streams_and_shows_the_chosen_one_live() {
     let data = dir.path().join("data");
     let mut d = support::Orientd::start(
         &data,
-        &["--no-shm", "--durability", "snapshot", "--snapshot-interval-ms", "50"],
+        &[
+            "--no-shm",
+            "--durability",
+            "snapshot",
+            "--snapshot-interval-ms",
+            "50",
+        ],
     );
     let base = d.base();
     let q0 = start_attitude();
-    put(&base, None, "coning-1", &json!({"initial_attitude": q0, "integrator": "coning"}));
+    put(
+        &base,
+        None,
+        "coning-1",
+        &json!({"initial_attitude": q0, "integrator": "coning"}),
+    );
     put(&base, None, "still-arm", &json!({"integrator": "exp"}));
     let feeder = Feeder::start(&base, None, "coning-1", 0);
 
     let mut b = Browser::start();
     b.open(&format!("{base}/"), 1280, 800);
     // The list: both streams, by id, with the integrator, counters and a rate.
-    b.wait(&format!("return document.querySelector('{}') !== null", row("still-arm")));
+    b.wait(&format!(
+        "return document.querySelector('{}') !== null",
+        row("still-arm")
+    ));
     let cells = b.wait(&format!(
         "const r = document.querySelector('{}'); \
          if (!r || !(parseFloat(r.cells[3].textContent) > 0)) return null; \
@@ -488,18 +478,25 @@ fn the_dashboard_lists_the_streams_and_shows_the_chosen_one_live() {
     ));
     assert_eq!(cells[0], "coning-1");
     assert_eq!(cells[1], "coning");
-    assert!(cells[2].as_str().unwrap().parse::<u64>().unwrap() > 0, "{cells}");
+    assert!(
+        cells[2].as_str().unwrap().parse::<u64>().unwrap() > 0,
+        "{cells}"
+    );
     let rate: f64 = cells[3].as_str().unwrap().parse().unwrap();
     assert!(rate > 0.0, "arrival rate {rate}");
     assert_eq!(cells[5], "0", "rejections");
     assert_eq!(cells[6], "0", "gaps");
-    let order = b.eval("return Array.from(document.querySelectorAll('#stream-rows tr'), r => r.dataset.id)");
+    let order = b
+        .eval("return Array.from(document.querySelectorAll('#stream-rows tr'), r => r.dataset.id)");
     assert_eq!(order, json!(["coning-1", "still-arm"]));
     // The filter goes to the daemon.
     b.type_into("#filter", "still");
     b.wait("const r = document.querySelectorAll('#stream-rows tr'); return r.length === 1 && r[0].dataset.id === 'still-arm'");
     b.type_into("#filter", "");
-    b.wait(&format!("return document.querySelector('{}') !== null", row("coning-1")));
+    b.wait(&format!(
+        "return document.querySelector('{}') !== null",
+        row("coning-1")
+    ));
     // Health at a glance.
     b.wait("return document.getElementById('h-ingest').textContent.endsWith('samples/s')");
     let durability = b.eval("return document.getElementById('h-durability').textContent");
@@ -515,7 +512,10 @@ fn the_dashboard_lists_the_streams_and_shows_the_chosen_one_live() {
     assert_eq!(bias_hidden, json!(doc.get("gyro_bias").is_none()));
     b.wait("return document.getElementById('d-state').textContent === 'stale'");
     let (differ, n) = b.shot("#scene canvas", "desktop-1280x800");
-    assert!(differ * 100 > n, "3D canvas nearly blank: {differ} of {n} pixels off the background");
+    assert!(
+        differ * 100 > n,
+        "3D canvas nearly blank: {differ} of {n} pixels off the background"
+    );
     fits_width(&mut b);
     let severe = b.severe_logs();
     assert!(severe.is_empty(), "console errors: {severe:#?}");
@@ -526,19 +526,22 @@ fn the_dashboard_lists_the_streams_and_shows_the_chosen_one_live() {
     page_matches_http(&mut b, &doc);
     fits_width(&mut b);
     let (differ, n) = b.shot("#scene canvas", "phone-390x844");
-    assert!(differ * 100 > n, "3D canvas nearly blank on a phone: {differ} of {n}");
+    assert!(
+        differ * 100 > n,
+        "3D canvas nearly blank on a phone: {differ} of {n}"
+    );
     let severe = b.severe_logs();
-    assert!(severe.is_empty(), "console errors at phone width: {severe:#?}");
+    assert!(
+        severe.is_empty(),
+        "console errors at phone width: {severe:#?}"
+    );
 
     // The daemon restarts on the same address: the page reconnects by itself.
     let addr = d.addr.clone();
     assert!(d.sigterm().success());
     drop(d);
     b.wait("return document.getElementById('d-state').textContent.startsWith('reconnecting')");
-    let d2 = support::Orientd::start(
-        &data,
-        &["--no-shm", "--durability", "snapshot", "--listen", &addr],
-    );
+    let d2 = support::Orientd::start_on(&addr, &data, &["--no-shm", "--durability", "snapshot"]);
     assert_eq!(d2.base(), base);
     let feeder = Feeder::start(&base, None, "coning-1", next_k);
     b.wait("return document.getElementById('d-state').textContent === 'live'");
@@ -557,28 +560,48 @@ fn with_auth_the_dashboard_asks_for_a_token_and_the_websocket_takes_it_as_a_subp
     let auth = auth_file(dir.path());
     let d = support::Orientd::start(
         &dir.path().join("data"),
-        &["--no-shm", "--durability", "none", "--auth-file", auth.to_str().unwrap()],
+        &[
+            "--no-shm",
+            "--durability",
+            "none",
+            "--auth-file",
+            auth.to_str().unwrap(),
+        ],
     );
     let base = d.base();
-    put(&base, Some(WRITER), "secure-1", &json!({"initial_attitude": start_attitude()}));
+    put(
+        &base,
+        Some(WRITER),
+        "secure-1",
+        &json!({"initial_attitude": start_attitude()}),
+    );
     let feeder = Feeder::start(&base, Some(WRITER), "secure-1", 0);
 
     let mut b = Browser::start();
     b.open(&format!("{base}/"), 1280, 800);
     // No token: the prompt, nothing else.
-    b.wait("return !document.getElementById('login').hidden && document.getElementById('main').hidden");
+    b.wait(
+        "return !document.getElementById('login').hidden && document.getElementById('main').hidden",
+    );
     // A wrong token, then one without `read`: clear messages.
     b.type_into("#token", "not-the-right-token-0123");
     b.click("#login-form button[type=submit]");
     b.wait("return document.getElementById('login-error').textContent.includes('refused this token (401)')");
     b.type_into("#token", WRITER);
     b.click("#login-form button[type=submit]");
-    b.wait("return document.getElementById('login-error').textContent.includes('may not read (403)')");
+    b.wait(
+        "return document.getElementById('login-error').textContent.includes('may not read (403)')",
+    );
     // The read token: live data.
     b.type_into("#token", READER);
     b.click("#login-form button[type=submit]");
-    b.wait("return document.getElementById('login').hidden && !document.getElementById('main').hidden");
-    b.wait(&format!("return document.querySelector('{}') !== null", row("secure-1")));
+    b.wait(
+        "return document.getElementById('login').hidden && !document.getElementById('main').hidden",
+    );
+    b.wait(&format!(
+        "return document.querySelector('{}') !== null",
+        row("secure-1")
+    ));
     choose_and_watch(&mut b, "secure-1");
     feeder.stop();
     let doc = attitude(&base, Some(READER), "secure-1");
@@ -607,7 +630,10 @@ fn with_auth_the_dashboard_asks_for_a_token_and_the_websocket_takes_it_as_a_subp
             m.contains("401") || m.contains("403") || m.contains("HTTP Authentication failed"),
             "unexpected console error: {m}"
         );
-        assert!(!m.contains(READER), "a console message shows the token: {m}");
+        assert!(
+            !m.contains(READER),
+            "a console message shows the token: {m}"
+        );
     }
     drop(d);
 }

@@ -65,6 +65,60 @@ pub fn bin(name: &str) -> PathBuf {
     path
 }
 
+/// A program on `PATH` (or in the system directories tests may not have on
+/// it), if any.
+pub fn which(name: &str) -> Option<PathBuf> {
+    let path = std::env::var_os("PATH").unwrap_or_default();
+    std::env::split_paths(&path)
+        .chain(["/usr/sbin".into(), "/usr/local/sbin".into(), "/sbin".into()])
+        .chain(["/usr/bin".into(), "/bin".into()])
+        .map(|d| d.join(name))
+        .find(|p| p.is_file())
+}
+
+/// Whether the tests run as root.
+pub fn is_root() -> bool {
+    Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+}
+
+/// Whether a test may install the Debian packages it needs: as root, with
+/// `CI` set (not to `false`) or `ORIENTD_TEST_INSTALL=1`.
+pub fn may_install() -> bool {
+    let allowed = std::env::var_os("CI").is_some_and(|v| !v.is_empty() && v != "false")
+        || std::env::var_os("ORIENTD_TEST_INSTALL").is_some_and(|v| v == "1");
+    allowed && is_root()
+}
+
+/// `apt-get install` of the first of `alternatives` that installs (each a
+/// list of packages), running `apt-get update` once and trying again if none
+/// does (the package lists may be missing or stale on a fresh machine).
+pub fn apt_install(alternatives: &[&[&str]]) -> bool {
+    let install = |pkgs: &[&str]| {
+        Command::new("apt-get")
+            .args([
+                "-o",
+                "DPkg::Lock::Timeout=300",
+                "install",
+                "-y",
+                "--no-install-recommends",
+            ])
+            .args(pkgs)
+            .env("DEBIAN_FRONTEND", "noninteractive")
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if alternatives.iter().any(|p| install(p)) {
+        return true;
+    }
+    let _ = Command::new("apt-get")
+        .args(["-o", "DPkg::Lock::Timeout=300", "update"])
+        .status();
+    alternatives.iter().any(|p| install(p))
+}
+
 /// A running `orientd` child process.
 pub struct Orientd {
     /// The process.
@@ -77,11 +131,17 @@ impl Orientd {
     /// Starts `orientd --listen 127.0.0.1:0 --log warn --data-dir DATA ARGS...`
     /// (stderr to `DATA.log`) and waits for its listening line.
     pub fn start(data_dir: &Path, args: &[&str]) -> Orientd {
+        Self::start_on("127.0.0.1:0", data_dir, args)
+    }
+
+    /// As [`Orientd::start`], listening on `listen` (e.g. the address of a
+    /// daemon that just stopped, to restart it where its clients are).
+    pub fn start_on(listen: &str, data_dir: &Path, args: &[&str]) -> Orientd {
         std::fs::create_dir_all(data_dir.parent().unwrap_or(Path::new(".")))
             .expect("data dir parent");
         let log = std::fs::File::create(data_dir.with_extension("log")).expect("log file");
         let mut child = Command::new(bin("orientd"))
-            .args(["--listen", "127.0.0.1:0", "--log", "warn", "--data-dir"])
+            .args(["--listen", listen, "--log", "warn", "--data-dir"])
             .arg(data_dir)
             .args(args)
             .stdout(Stdio::piped())
@@ -94,7 +154,11 @@ impl Orientd {
             .expect("read the listening line");
         let addr = line
             .strip_prefix("listening on http://")
-            .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
+            .unwrap_or_else(|| {
+                let log =
+                    std::fs::read_to_string(data_dir.with_extension("log")).unwrap_or_default();
+                panic!("unexpected first line {line:?}; orientd's log: {log}")
+            })
             .trim()
             .to_string();
         assert!(

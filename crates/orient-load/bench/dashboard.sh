@@ -6,15 +6,19 @@
 # the WebSocket, polling the list, health and forces as the page does), same
 # daemon, same run. Prints one markdown row per round; reports kept in OUT.
 #   crates/orient-load/bench/dashboard.sh [OUT] [ROUNDS]
+# PROFILE=dev uses target/debug (the test profile) instead of a release build;
+# NO_BUILD=1 runs the binaries already there.
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 OUT=${1:-$(mktemp -d /tmp/orient-dashboard.XXXXXX)}
 ROUNDS=${2:-3}
+PROFILE=${PROFILE:-release}
 mkdir -p "$OUT"
-cargo build --release -q -p orientd -p orient-load
+[ "${NO_BUILD:-}" = 1 ] || cargo build --profile "$PROFILE" -q -p orientd -p orient-load
+BIN=target/$([ "$PROFILE" = dev ] && echo debug || echo "$PROFILE")
 CHROMIUM=$(command -v chromium)
-echo "commit $(git rev-parse --short HEAD), $(nproc) CPUs, load average: $(cut -d' ' -f1-3 /proc/loadavg), $("$CHROMIUM" --version 2>/dev/null), reports in $OUT" >&2
-target/release/orientd --listen 127.0.0.1:0 --durability none --no-shm --data-dir "$OUT/data" --log warn >"$OUT/out" 2>"$OUT/err" &
+echo "commit $(git rev-parse --short HEAD), profile $PROFILE, $(nproc) CPUs, load average: $(cut -d' ' -f1-3 /proc/loadavg), $("$CHROMIUM" --version 2>/dev/null), reports in $OUT" >&2
+"$BIN"/orientd --listen 127.0.0.1:0 --durability none --no-shm --data-dir "$OUT/data" --log warn >"$OUT/out" 2>"$OUT/err" &
 DAEMON=$!
 BROWSERS=()
 cleanup() {
@@ -26,7 +30,7 @@ trap cleanup EXIT
 for _ in $(seq 100); do grep -q listening "$OUT/out" 2>/dev/null && break; sleep 0.05; done
 URL=$(sed -n 's/^listening on //p' "$OUT/out")
 load() { # NAME
-  target/release/orient-load --url "$URL" --streams 100 --batch 100 --pace max --duration-s 10 \
+  "$BIN"/orient-load --url "$URL" --streams 100 --batch 100 --pace max --duration-s 10 \
     --connections 8 --freshness-streams 4 --keep-streams --progress never --json "$OUT/$1.json" \
     >"$OUT/$1.txt" 2>&1
 }

@@ -74,55 +74,18 @@ impl Drop for Nginx {
     }
 }
 
-fn which(name: &str) -> Option<PathBuf> {
-    let path = std::env::var_os("PATH").unwrap_or_default();
-    std::env::split_paths(&path)
-        .chain(["/usr/sbin".into(), "/usr/local/sbin".into(), "/sbin".into()])
-        .map(|d| d.join(name))
-        .find(|p| p.is_file())
-}
-
-fn is_root() -> bool {
-    Command::new("id")
-        .arg("-u")
-        .output()
-        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
-}
-
 /// Finds nginx, installing Debian's `nginx-light` when that is allowed.
 fn ensure_nginx() -> PathBuf {
-    if let Some(p) = which("nginx") {
+    if let Some(p) = support::which("nginx") {
         return p;
     }
-    let allowed = std::env::var_os("CI").is_some_and(|v| !v.is_empty() && v != "false")
-        || std::env::var_os("ORIENTD_TEST_INSTALL").is_some_and(|v| v == "1");
     assert!(
-        allowed && is_root(),
+        support::may_install(),
         "nginx is not installed and this test may not install it (needs root and CI=true or \
          ORIENTD_TEST_INSTALL=1): run `apt-get install -y nginx-light` and re-run"
     );
-    let install = |pkg: &str| {
-        Command::new("apt-get")
-            .args([
-                "-o",
-                "DPkg::Lock::Timeout=300",
-                "install",
-                "-y",
-                "--no-install-recommends",
-            ])
-            .arg(pkg)
-            .env("DEBIAN_FRONTEND", "noninteractive")
-            .status()
-            .is_ok_and(|s| s.success())
-    };
-    if !install("nginx-light") && !install("nginx") {
-        // The package lists may be missing or stale on a fresh machine.
-        let _ = Command::new("apt-get")
-            .args(["-o", "DPkg::Lock::Timeout=300", "update"])
-            .status();
-        let _ = install("nginx-light") || install("nginx");
-    }
-    which("nginx").unwrap_or_else(|| {
+    support::apt_install(&[&["nginx-light"], &["nginx"]]);
+    support::which("nginx").unwrap_or_else(|| {
         panic!("nginx is still not installed after `apt-get install nginx-light` / `nginx`; see the apt output above")
     })
 }

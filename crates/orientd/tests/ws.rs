@@ -451,10 +451,13 @@ async fn browsers_send_the_token_as_the_bearer_subprotocol_and_get_orientd_v1() 
         .post_ok("s", &[(5, [0.0, 0.0, 1.0])])
         .await;
     // Accepted: orientd.v1 selected, never the token; documents follow.
-    let (mut ws, selected) =
-        connect_offering(&s, "/v1/streams/s/ws", &format!("orientd.v1, bearer.{READ}"))
-            .await
-            .unwrap();
+    let (mut ws, selected) = connect_offering(
+        &s,
+        "/v1/streams/s/ws",
+        &format!("orientd.v1, bearer.{READ}"),
+    )
+    .await
+    .unwrap();
     assert_eq!(selected.as_deref(), Some("orientd.v1"));
     assert_eq!(next_doc(&mut ws).await.unwrap()["samples"], 1);
     // Refused as with headers: no token, an unknown one, one without `read`.

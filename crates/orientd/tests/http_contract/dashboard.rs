@@ -27,11 +27,18 @@ fn auth_daemon() -> Daemon {
 #[track_caller]
 fn assert_hardened(r: &Reply, what: &str) {
     let h = |n: &str| r.headers.get(n).map(|v| v.to_str().unwrap().to_string());
-    assert_eq!(h("x-content-type-options").as_deref(), Some("nosniff"), "{what}");
+    assert_eq!(
+        h("x-content-type-options").as_deref(),
+        Some("nosniff"),
+        "{what}"
+    );
     let csp = h("content-security-policy").unwrap_or_default();
     assert!(csp.contains("script-src 'self'"), "{what}: {csp}");
     assert!(csp.contains("default-src 'none'"), "{what}: {csp}");
-    assert!(!csp.contains("unsafe-inline") && !csp.contains("unsafe-eval"), "{what}: {csp}");
+    assert!(
+        !csp.contains("unsafe-inline") && !csp.contains("unsafe-eval"),
+        "{what}: {csp}"
+    );
 }
 
 #[tokio::test]
@@ -45,9 +52,15 @@ async fn the_page_and_its_files_are_open_typed_and_hardened() {
         // No inline script: every <script> has a src from the daemon.
         for tag in html.split("<script").skip(1) {
             let open = &tag[..tag.find('>').unwrap()];
-            assert!(open.contains("src=\"/dashboard/"), "inline or foreign script: {open}");
+            assert!(
+                open.contains("src=\"/dashboard/"),
+                "inline or foreign script: {open}"
+            );
         }
-        assert!(!html.contains("http://") && !html.contains("https://"), "no foreign URLs");
+        assert!(
+            !html.contains("http://") && !html.contains("https://"),
+            "no foreign URLs"
+        );
         for (file, ct) in [
             ("app.js", "text/javascript; charset=utf-8"),
             ("api.js", "text/javascript; charset=utf-8"),
@@ -72,7 +85,11 @@ async fn the_page_and_its_files_are_open_typed_and_hardened() {
         // Every file the page names is served.
         for part in html.split("\"/dashboard/").skip(1) {
             let name = &part[..part.find('"').unwrap()];
-            assert_eq!(d.get(&format!("/dashboard/{name}")).await.status, 200, "{name}");
+            assert_eq!(
+                d.get(&format!("/dashboard/{name}")).await.status,
+                200,
+                "{name}"
+            );
         }
         let missing = d.get("/dashboard/nope.js").await;
         missing.problem(404);
@@ -85,10 +102,19 @@ async fn the_page_and_its_files_are_open_typed_and_hardened() {
 async fn the_licences_of_the_vendored_libraries_are_served() {
     let d = Daemon::new();
     for f in ["LICENSE.three", "LICENSE.uplot"] {
-        assert!(d.get(&format!("/dashboard/{f}")).await.text().contains("MIT"), "{f}");
+        assert!(
+            d.get(&format!("/dashboard/{f}"))
+                .await
+                .text()
+                .contains("MIT"),
+            "{f}"
+        );
     }
     let versions = d.get("/dashboard/VERSIONS").await.text();
-    assert!(versions.contains("three ") && versions.contains("uplot "), "{versions}");
+    assert!(
+        versions.contains("three ") && versions.contains("uplot "),
+        "{versions}"
+    );
 }
 
 #[tokio::test]
@@ -124,8 +150,14 @@ async fn the_stream_page_filters_pages_and_tells_the_arrival_age() {
     assert_eq!(page["streams"][3]["age_s"], json!(null), "no sample yet");
     assert_eq!(page["streams"][3]["t_ns"], json!(null));
     // Filter (ASCII case-insensitive substring) and paging.
-    let p = d.get("/v1/dashboard/streams?filter=ROBOT&offset=1&limit=1").await.ok(200);
-    assert_eq!((p["total"].as_u64(), p["matched"].as_u64()), (Some(4), Some(2)));
+    let p = d
+        .get("/v1/dashboard/streams?filter=ROBOT&offset=1&limit=1")
+        .await
+        .ok(200);
+    assert_eq!(
+        (p["total"].as_u64(), p["matched"].as_u64()),
+        (Some(4), Some(2))
+    );
     assert_eq!(p["streams"].as_array().unwrap().len(), 1);
     assert_eq!(p["streams"][0]["id"], "robot-b");
     let p = d.get("/v1/dashboard/streams?filter=crane").await.ok(200);
@@ -151,7 +183,9 @@ async fn the_stream_page_filters_pages_and_tells_the_arrival_age() {
         "unknown=1",
         &format!("filter={}", "a".repeat(129)),
     ] {
-        d.get(&format!("/v1/dashboard/streams?{bad}")).await.problem(400);
+        d.get(&format!("/v1/dashboard/streams?{bad}"))
+            .await
+            .problem(400);
     }
 }
 
@@ -159,7 +193,8 @@ async fn the_stream_page_filters_pages_and_tells_the_arrival_age() {
 async fn health_tells_uptime_durability_and_the_ingest_counters() {
     let d = Daemon::new();
     d.put("s", &json!({})).await;
-    d.post_ok("s", &[(1, [0.0; 3]), (2, [0.0; 3]), (3, [0.0; 3])]).await;
+    d.post_ok("s", &[(1, [0.0; 3]), (2, [0.0; 3]), (3, [0.0; 3])])
+        .await;
     let r = d.get("/v1/dashboard/health").await;
     assert_hardened(&r, "health");
     let h = r.ok(200);
@@ -223,18 +258,33 @@ async fn the_bearer_subprotocol_authorises_websocket_upgrades_only() {
     // The reader's token passes auth (without a real connection the upgrade
     // itself cannot happen: 400 from the handler, not 401/403).
     let r = d
-        .send(ws_request(ws, true, &format!("orientd.v1, bearer.{READER}")))
+        .send(ws_request(
+            ws,
+            true,
+            &format!("orientd.v1, bearer.{READER}"),
+        ))
         .await;
-    assert!(r.status != 401 && r.status != 403, "{} {}", r.status, r.text());
+    assert!(
+        r.status != 401 && r.status != 403,
+        "{} {}",
+        r.status,
+        r.text()
+    );
     // An `Authorization` header, when present, is the one checked.
     let mut req = ws_request(ws, true, &format!("orientd.v1, bearer.{READER}"));
-    req.headers_mut()
-        .insert("authorization", "Bearer nope-nope-nope-nope".parse().unwrap());
+    req.headers_mut().insert(
+        "authorization",
+        "Bearer nope-nope-nope-nope".parse().unwrap(),
+    );
     d.send(req).await.problem(401);
     // Not an upgrade: the subprotocol header carries no token.
     for path in ["/v1/streams", "/v1/dashboard/health", ws] {
-        d.send(ws_request(path, false, &format!("orientd.v1, bearer.{READER}")))
-            .await
-            .problem(401);
+        d.send(ws_request(
+            path,
+            false,
+            &format!("orientd.v1, bearer.{READER}"),
+        ))
+        .await
+        .problem(401);
     }
 }
