@@ -192,7 +192,7 @@ impl Arrivals {
 impl Sink for Arrivals {
     fn on_update(&self, u: &Update<'_>) {
         let shard = self.shard(u.id);
-        let Some(t_ns) = u.t_ns else {
+        let Some(t_ns) = u.view.t_ns else {
             shard.write().remove(u.id);
             return;
         };
