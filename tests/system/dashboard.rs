@@ -477,7 +477,18 @@ fn the_dashboard_lists_the_streams_and_shows_the_chosen_one_live() {
         row("coning-1")
     ));
     assert_eq!(cells[0], "coning-1");
-    assert_eq!(cells[1], "coning");
+    // "estimator / integrator" as the stream's description has them.
+    let desc: Value = client()
+        .get(format!("{base}/v1/streams/coning-1"))
+        .send()
+        .unwrap()
+        .json()
+        .unwrap();
+    let method = match desc["config"]["estimator"].as_str() {
+        Some(e) => format!("{e} / coning"),
+        None => "coning".to_string(),
+    };
+    assert_eq!(cells[1], method.as_str());
     assert!(
         cells[2].as_str().unwrap().parse::<u64>().unwrap() > 0,
         "{cells}"
