@@ -68,6 +68,33 @@ fn hundred_thousand_idle_streams_fit_in_200_mib() {
         hist < 2.0 * 10_001.0 * 64.0,
         "{hist} bytes for 10,001 entries"
     );
+    drop(e);
+    // v1.1: 100,000 idle `marg` streams (the estimator's state is inline in
+    // the stream), each after one sample with acc and mag (a started filter).
+    let before = LIVE.load(Ordering::Relaxed);
+    let e = Engine::new(EngineConfig::default(), Vec::new());
+    let marg = RawStreamConfig {
+        estimator: Some(orient_engine::EstimatorKind::Marg),
+        ..Default::default()
+    };
+    let first = [orient_engine::Sample {
+        t_ns: 1,
+        gyro: [0.0; 3],
+        acc: Some([0.0, 0.0, 9.81]),
+        mag: Some([20.0, 0.0, -40.0]),
+    }];
+    for i in 0..100_000 {
+        let id = StreamId::parse(&format!("robot-{i:06}.marg")).unwrap();
+        e.put(&id, &marg).unwrap();
+        e.ingest(id.as_str(), &first).unwrap();
+    }
+    let used = (LIVE.load(Ordering::Relaxed) - before) as f64;
+    println!(
+        "100,000 idle marg streams (one sample each, history included): {:.1} MiB, {:.0} B/stream",
+        used / 1048576.0,
+        used / 100_000.0
+    );
+    assert!(used < 400.0 * 1048576.0, "{used} bytes");
 }
 
 #[test]
