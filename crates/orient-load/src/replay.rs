@@ -613,7 +613,13 @@ fn compare(l: &mut Live, doc: &[u8]) {
         (Some(t), Some(last), Some(q)) if t == last => {
             let a = orient_core::quat::from_xyzw(rec.quaternion);
             let b = orient_core::quat::from_xyzw(q);
-            let d = orient_core::rotation::angle_between(&a, &b);
+            // Equal quaternions differ by nothing (angle_between's own
+            // rounding would say ~1e-17).
+            let d = if rec.quaternion == q {
+                0.0
+            } else {
+                orient_core::rotation::angle_between(&a, &b)
+            };
             l.report.attitudes_checked += 1;
             if d.is_nan() || d > l.report.max_difference_rad {
                 l.report.max_difference_rad = if d.is_nan() { f64::INFINITY } else { d };
