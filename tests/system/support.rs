@@ -119,6 +119,23 @@ pub fn apt_install(alternatives: &[&[&str]]) -> bool {
     alternatives.iter().any(|p| install(p))
 }
 
+/// SIGTERM to `child`, and SIGKILL only if it has not exited after 10 s;
+/// never panics (for `Drop` impls: orientd, nginx).
+pub fn terminate(child: &mut Child) {
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < deadline {
+        if let Ok(Some(_)) = child.try_wait() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
 /// A running `orientd` child process.
 pub struct Orientd {
     /// The process.
@@ -197,18 +214,7 @@ impl Orientd {
     /// panics (for `Drop` impls that want a graceful stop, e.g. to let the
     /// daemon close its shared-memory services).
     pub fn terminate(&mut self) {
-        let _ = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status();
-        let deadline = Instant::now() + Duration::from_secs(10);
-        while Instant::now() < deadline {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        terminate(&mut self.child);
     }
 
     /// SIGKILL (no chance to flush), then reaps the process.
