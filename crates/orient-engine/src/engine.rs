@@ -52,7 +52,7 @@ type Shard = RwLock<HashMap<Arc<str>, Arc<Cell>>>;
 
 /// Whether a create replaced an existing stream.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Persisted {
+pub enum PutOutcome {
     /// A new stream.
     Created,
     /// An existing stream was reset to the new configuration.
@@ -154,7 +154,7 @@ impl Engine {
         &self,
         id: &StreamId,
         raw: &RawStreamConfig,
-    ) -> Result<(StreamView, Persisted), CreateError> {
+    ) -> Result<(StreamView, PutOutcome), CreateError> {
         let config = StreamConfig::validate(raw)?;
         let mut count = self.admin.lock();
         if let Ok(cell) = self.cell(id.as_str()) {
@@ -168,7 +168,7 @@ impl Engine {
             drop(s);
             drop(count);
             self.notify(id.as_str(), key, change, att, &[]);
-            return Ok((view, Persisted::Replaced));
+            return Ok((view, PutOutcome::Replaced));
         }
         if *count >= self.config.max_streams {
             return Err(CreateError::TooManyStreams {
@@ -190,7 +190,7 @@ impl Engine {
         for sink in &self.sinks {
             sink.on_created(id.as_str(), key);
         }
-        Ok((view, Persisted::Created))
+        Ok((view, PutOutcome::Created))
     }
 
     fn insert(&self, stream: Stream, count: &mut usize) {

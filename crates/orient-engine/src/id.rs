@@ -4,6 +4,13 @@ use crate::error::ConfigError;
 use std::fmt;
 use std::sync::Arc;
 
+/// The characters of a stream id, `[A-Za-z0-9._-]` (names that iceoryx2 and
+/// the file system take as they are; the shared-memory prefixes use them too).
+#[must_use]
+pub fn is_id_char(c: char) -> bool {
+    c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-')
+}
+
 /// A validated stream id: 1–128 characters of `[A-Za-z0-9._-]`.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct StreamId(Arc<str>);
@@ -19,10 +26,7 @@ impl StreamId {
                 reason: format!("length {} is outside 1..=128", s.chars().count()),
             });
         }
-        if let Some((i, c)) = s
-            .char_indices()
-            .find(|(_, c)| !(c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-')))
-        {
+        if let Some((i, c)) = s.char_indices().find(|&(_, c)| !is_id_char(c)) {
             return Err(ConfigError::InvalidId {
                 reason: format!("character {c:?} at byte {i} is not in [A-Za-z0-9._-]"),
             });

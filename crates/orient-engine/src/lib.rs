@@ -23,12 +23,12 @@ mod stream;
 pub use config::{
     Body, MAX_GYRO_BIAS, MAX_HISTORY_S, MAX_RATE_LIMIT, RawBody, RawStreamConfig, StreamConfig,
 };
-pub use engine::{Engine, EngineConfig, HISTORY_PAGE_LIMIT, Persisted};
+pub use engine::{Engine, EngineConfig, HISTORY_PAGE_LIMIT, PutOutcome};
 pub use error::{
     ConfigError, CreateError, HistoryError, IngestError, NotFound, PatchError, RejectReason,
 };
 pub use history::HistoryEntry;
-pub use id::{StreamId, shm_key_for};
+pub use id::{StreamId, is_id_char, shm_key_for};
 pub use orient_core::{
     EstimateView, EstimatorKind, EstimatorState, GyroFrame, Integrator, RateSample,
 };

@@ -3,7 +3,7 @@
 //! sinks, and batch-splitting invariance (property test).
 
 use orient_engine::{
-    Engine, EngineConfig, GyroFrame, IngestError, Integrator, Persisted, RawBody, RawStreamConfig,
+    Engine, EngineConfig, GyroFrame, IngestError, Integrator, PutOutcome, RawBody, RawStreamConfig,
     RejectReason, Sample, Sink, StreamId, StreamSnapshot, Update,
 };
 #[path = "ingest/estimation.rs"]
@@ -43,7 +43,7 @@ fn state(e: &Engine, s: &str) -> StreamSnapshot {
 fn create_replace_delete() {
     let e = engine();
     let (v, how) = e.put(&id("a"), &RawStreamConfig::default()).unwrap();
-    assert_eq!(how, Persisted::Created);
+    assert_eq!(how, PutOutcome::Created);
     assert_eq!(v.config.integrator, Integrator::Coning);
     e.ingest("a", &ramp(10, 0, 1_000_000)).unwrap();
     let (v2, how) = e
@@ -55,7 +55,7 @@ fn create_replace_delete() {
             },
         )
         .unwrap();
-    assert_eq!(how, Persisted::Replaced);
+    assert_eq!(how, PutOutcome::Replaced);
     assert_eq!(v2.shm_key, v.shm_key, "shm_key is stable across replace");
     assert_eq!(v2.counters.accepted, 0, "replace resets");
     assert_eq!(e.attitude("a").unwrap().t_ns, None);

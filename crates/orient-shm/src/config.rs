@@ -97,12 +97,7 @@ fn in_range(field: &'static str, v: usize, lo: usize, hi: usize) -> Result<(), S
 impl ShmConfig {
     pub(crate) fn validate(&self) -> Result<Settings, ShmError> {
         let p = &self.prefix;
-        if p.is_empty()
-            || p.len() > 64
-            || !p
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))
-        {
+        if p.is_empty() || p.len() > 64 || !p.chars().all(orient_engine::is_id_char) {
             return Err(bad(
                 "prefix",
                 format!("{p:?} is not 1-64 chars of [A-Za-z0-9._-]"),

@@ -28,12 +28,6 @@ impl Flusher {
         Self { store }
     }
 
-    /// The store it writes to.
-    #[must_use]
-    pub fn store(&self) -> &Arc<Store> {
-        &self.store
-    }
-
     /// Drains `engine` and writes what changed. With nothing changed no
     /// transaction runs (the report's `written` is all zero). On failure every
     /// drained stream is marked dirty again ([`Engine::mark_dirty`]) and the

@@ -126,26 +126,21 @@ impl GroupCommitter {
         })
     }
 
-    /// Blocks until a transaction containing stream `id`'s state as of this
-    /// call (or later) has been committed to disk, sharing that transaction
-    /// with every concurrent caller. Safe from any number of threads (e.g.
-    /// tokio's `spawn_blocking`).
-    ///
-    /// `id` names the stream the caller needs durable; a round writes every
-    /// dirty stream (and every delete), which includes it. A stream deleted in
-    /// the meantime has its delete committed instead.
+    /// Blocks until a transaction containing every change made in the engine
+    /// before this call (or later state) has been committed to disk, sharing
+    /// that transaction with every concurrent caller: a round writes every
+    /// dirty stream and every delete. Safe from any number of threads (e.g.
+    /// tokio's `spawn_blocking`); also serves a periodic or final flush while
+    /// the committer runs.
     ///
     /// Errors: [`StoreError::Group`] (the round's write failed; the state stays
     /// dirty and a later round retries it), [`StoreError::Stopped`].
-    pub fn commit(&self, id: &str) -> Result<(), StoreError> {
+    pub fn commit(&self) -> Result<(), StoreError> {
         let (tx, rx) = mpsc::sync_channel(1);
-        self.commit_with(
-            id,
-            Box::new(move |r| {
-                // The receiver only goes away if the caller is gone.
-                let _ = tx.send(r);
-            }),
-        );
+        self.commit_with(Box::new(move |r| {
+            // The receiver only goes away if the caller is gone.
+            let _ = tx.send(r);
+        }));
         rx.recv().unwrap_or(Err(StoreError::Stopped))
     }
 
@@ -154,8 +149,7 @@ impl GroupCommitter {
     /// the committer's thread (or on this thread, with
     /// [`StoreError::Stopped`], if the committer has stopped). For an async
     /// caller: send the outcome on a oneshot channel and await it.
-    pub fn commit_with(&self, id: &str, done: CommitCallback) {
-        let _ = id; // See `commit`: the round writes every dirty stream.
+    pub fn commit_with(&self, done: CommitCallback) {
         let mut q = self.shared.queue.lock();
         if q.state != State::Running {
             drop(q);
@@ -165,13 +159,6 @@ impl GroupCommitter {
         q.waiting.push(done);
         drop(q);
         self.shared.wake.notify_one();
-    }
-
-    /// Blocks until everything changed in the engine before this call is on
-    /// disk (a round with no particular stream: for a periodic or final flush
-    /// while the committer runs).
-    pub fn commit_all(&self) -> Result<(), StoreError> {
-        self.commit("")
     }
 
     /// Stops the committer: answers the requests already queued, refuses new
@@ -282,12 +269,12 @@ mod tests {
         let (_dir, store, e) = setup();
         let gc = GroupCommitter::spawn(store.clone(), e.clone()).unwrap();
         store.fail_next_write.store(true, Ordering::SeqCst);
-        let err = gc.commit("a").unwrap_err();
+        let err = gc.commit().unwrap_err();
         assert!(matches!(err, StoreError::Group(_)), "{err:?}");
         assert!(matches!(err.root(), StoreError::Database(_)), "{err:?}");
         assert!(store.load_all().unwrap().is_empty());
         // Nothing new was ingested, yet the retry writes the stream.
-        gc.commit("a").unwrap();
+        gc.commit().unwrap();
         assert_eq!(store.load_all().unwrap().len(), 1);
     }
 
@@ -296,11 +283,11 @@ mod tests {
         let (_dir, store, e) = setup();
         let mut gc = GroupCommitter::spawn(store, e.clone()).unwrap();
         e.ingest("a", &[Sample::gyro(1, [0.0; 3])]).unwrap();
-        gc.commit("a").unwrap();
+        gc.commit().unwrap();
         gc.stop();
-        assert!(matches!(gc.commit("a"), Err(StoreError::Stopped)));
+        assert!(matches!(gc.commit(), Err(StoreError::Stopped)));
         let (tx, rx) = mpsc::channel();
-        gc.commit_with("a", Box::new(move |r| tx.send(r).unwrap()));
+        gc.commit_with(Box::new(move |r| tx.send(r).unwrap()));
         assert!(matches!(rx.recv().unwrap(), Err(StoreError::Stopped)));
     }
 
@@ -308,8 +295,8 @@ mod tests {
     fn a_panicking_callback_does_not_stop_the_committer() {
         let (_dir, store, e) = setup();
         let gc = GroupCommitter::spawn(store, e).unwrap();
-        gc.commit_with("a", Box::new(|_| panic!("callback panics")));
-        gc.commit("a").unwrap();
-        gc.commit("a").unwrap();
+        gc.commit_with(Box::new(|_| panic!("callback panics")));
+        gc.commit().unwrap();
+        gc.commit().unwrap();
     }
 }

@@ -74,7 +74,7 @@ fn sixteen_threads_every_acknowledged_batch_is_on_disk() {
                 let id = stream(i);
                 for b in 0..BATCHES {
                     e.ingest(&id, &batch(b * BATCH, BATCH)).unwrap();
-                    gc.commit(&id).unwrap();
+                    gc.commit().unwrap();
                     acked[i].store((b + 1) * BATCH, Ordering::Release);
                 }
                 // One more batch, never committed: it may or may not be on disk.
@@ -132,19 +132,16 @@ fn requests_during_a_round_share_the_next_one() {
     )
     .unwrap();
     e.ingest("a", &batch(0, 1)).unwrap();
-    gc.commit("a").unwrap();
+    gc.commit().unwrap();
     // The leader is now held in round 1's observer; queue ten requests.
     assert_eq!(rounds_rx.recv().unwrap(), 1);
     e.ingest("a", &batch(1, 1)).unwrap();
     let (tx, rx) = mpsc::channel();
     for _ in 0..10 {
         let tx = tx.clone();
-        gc.commit_with(
-            "a",
-            Box::new(move |r| {
-                tx.send(r.is_ok()).unwrap();
-            }),
-        );
+        gc.commit_with(Box::new(move |r| {
+            tx.send(r.is_ok()).unwrap();
+        }));
     }
     release_tx.send(()).unwrap();
     for _ in 0..10 {
@@ -167,11 +164,11 @@ fn shutdown_flushes_what_is_left_and_deletes_are_committed() {
     let (store, e, gc) = committer(dir.path());
     put(&e, "kept", &RawStreamConfig::default());
     put(&e, "gone", &RawStreamConfig::default());
-    gc.commit_all().unwrap();
+    gc.commit().unwrap();
     assert_eq!(store.load_all().unwrap().len(), 2);
     e.delete("gone").unwrap();
     // Committing a deleted stream commits its delete.
-    gc.commit("gone").unwrap();
+    gc.commit().unwrap();
     assert_eq!(store.load_all().unwrap().len(), 1);
     e.ingest("kept", &batch(0, 3)).unwrap();
     let r = gc.shutdown().unwrap();

@@ -9,6 +9,7 @@
 use crate::auth::AuthTable;
 use anyhow::{Context, bail};
 use clap::Parser;
+use orient_engine::EngineConfig;
 use serde::Deserialize;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -237,7 +238,9 @@ impl RawConfig {
         {
             bail!("--shm-iox-prefix must be 1-32 characters of [A-Za-z0-9._-]");
         }
-        let shm_max_stream_services = raw.shm_max_stream_services.unwrap_or(4096);
+        let shm_max_stream_services = raw
+            .shm_max_stream_services
+            .unwrap_or(orient_shm::ShmConfig::default().max_attitude_services);
         if shm_max_stream_services > 1 << 20 {
             bail!("--shm-max-stream-services must be at most 1048576");
         }
@@ -285,7 +288,10 @@ impl RawConfig {
             shm_max_stream_services,
             max_body_bytes,
             request_timeout: Duration::from_millis(timeout),
-            max_streams: raw.max_streams.unwrap_or(1_000_000).max(1),
+            max_streams: raw
+                .max_streams
+                .unwrap_or(EngineConfig::default().max_streams)
+                .max(1),
             log: raw.log.unwrap_or_else(|| "info".to_string()),
         })
     }
@@ -294,10 +300,7 @@ impl RawConfig {
 /// 1 to `max` characters of `[A-Za-z0-9._-]` (names that iceoryx2 and the
 /// file system take as they are).
 fn is_name(s: &str, max: usize) -> bool {
-    !s.is_empty()
-        && s.len() <= max
-        && s.chars()
-            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+    !s.is_empty() && s.len() <= max && s.chars().all(orient_engine::is_id_char)
 }
 
 impl Config {
@@ -315,10 +318,10 @@ impl Config {
             shm_prefix: "orientd-test".into(),
             shm_iox_root: None,
             shm_iox_prefix: None,
-            shm_max_stream_services: 4096,
+            shm_max_stream_services: orient_shm::ShmConfig::default().max_attitude_services,
             max_body_bytes: orient_wire::DEFAULT_MAX_BODY_BYTES,
             request_timeout: Duration::from_secs(30),
-            max_streams: 1_000_000,
+            max_streams: EngineConfig::default().max_streams,
             log: "warn".into(),
             foxglove: None,
             record: None,

@@ -19,7 +19,7 @@ use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post, put};
 use axum::{Json, Router};
-use orient_engine::{HISTORY_PAGE_LIMIT, Persisted, Sample, StreamId};
+use orient_engine::{HISTORY_PAGE_LIMIT, PutOutcome, Sample, StreamId};
 use orient_wire::json::{
     AttitudeQuery, BatchOutcome, BodyPatch, HistoryQuery, IngestResponse, MultiIngestResponse,
     MultiSamplesRequest, SamplesRequest, StreamConfigRequest, StreamList, WsQuery,
@@ -265,14 +265,11 @@ fn parse_object<T: serde::de::DeserializeOwned>(
 /// A batch's samples as read; its length is the engine's to judge (an
 /// oversized batch is rejected there with 413 and counted on its stream, as
 /// over shared memory).
-fn samples_from_json(
-    samples: Vec<orient_wire::json::SampleJson>,
-    _st: &AppState,
-) -> Result<Vec<Sample>, ApiError> {
+fn samples_from_json(samples: Vec<orient_wire::json::SampleJson>) -> Result<Vec<Sample>, ApiError> {
     Ok(crate::convert::samples(samples))
 }
 
-fn samples_from_pb(b: &pb::SampleBatch, _st: &AppState) -> Result<Vec<Sample>, ApiError> {
+fn samples_from_pb(b: &pb::SampleBatch) -> Result<Vec<Sample>, ApiError> {
     let v =
         orient_wire::samples::json_from_pb(b).map_err(|e| ApiError::BadRequest(e.to_string()))?;
     Ok(crate::convert::samples(v))
@@ -327,10 +324,10 @@ async fn put_stream(
     };
     let (view, how) = st.engine.put(&id, &raw_config(&req))?;
     st.metrics.streams.set(st.engine.len() as i64);
-    st.persist.after_write(id.as_str()).await?;
+    st.persist.after_write().await?;
     let status = match how {
-        Persisted::Created => StatusCode::CREATED,
-        Persisted::Replaced => StatusCode::OK,
+        PutOutcome::Created => StatusCode::CREATED,
+        PutOutcome::Replaced => StatusCode::OK,
     };
     Ok((status, Json(description(&view))).into_response())
 }
@@ -345,7 +342,7 @@ async fn delete_stream(
 ) -> Result<StatusCode, ApiError> {
     st.engine.delete(id.as_str())?;
     st.metrics.streams.set(st.engine.len() as i64);
-    st.persist.after_write(id.as_str()).await?;
+    st.persist.after_write().await?;
     Ok(StatusCode::NO_CONTENT)
 }
 
@@ -363,7 +360,7 @@ async fn patch_body(
     }
     let patch: BodyPatch = parse_object(&bytes, "the body patch", &[])?;
     let view = st.engine.patch_body(id.as_str(), &raw_body(&patch))?;
-    st.persist.after_write(id.as_str()).await?;
+    st.persist.after_write().await?;
     Ok(Json(description(&view)).into_response())
 }
 
@@ -404,16 +401,15 @@ async fn post_samples(
         let samples = match m {
             Media::Json => {
                 let req: SamplesRequest = parse_json(&bytes)?;
-                samples_from_json(req.samples, &st)?
+                samples_from_json(req.samples)?
             }
             Media::Protobuf => samples_from_pb(
                 &pb::SampleBatch::decode(bytes)
                     .map_err(|e| ApiError::BadRequest(format!("malformed protobuf body: {e}")))?,
-                &st,
             )?,
         };
         let resp = ingest_one(&st, id.as_str(), &samples)?;
-        st.persist.after_write(id.as_str()).await?;
+        st.persist.after_write().await?;
         Ok::<_, ApiError>(resp)
     }
     .await;
@@ -478,7 +474,7 @@ async fn post_multi(
             req.batches
                 .into_iter()
                 .map(|b| {
-                    let s = samples_from_json(b.samples, &st);
+                    let s = samples_from_json(b.samples);
                     (b.stream, s)
                 })
                 .collect()
@@ -497,7 +493,7 @@ async fn post_multi(
                     let empty = pb::SampleBatch::default();
                     (
                         b.stream.clone(),
-                        samples_from_pb(b.batch.as_ref().unwrap_or(&empty), &st),
+                        samples_from_pb(b.batch.as_ref().unwrap_or(&empty)),
                     )
                 })
                 .collect()
@@ -517,7 +513,7 @@ async fn post_multi(
         )));
     }
     let mut results = Vec::with_capacity(batches.len());
-    let mut touched = Vec::new();
+    let mut touched = false;
     for (stream, samples) in batches {
         let outcome = samples
             .and_then(|s| {
@@ -527,16 +523,15 @@ async fn post_multi(
             .map_err(|e| e.problem());
         match outcome {
             Ok(r) => {
-                touched.push(stream.clone());
+                touched = true;
                 results.push(BatchOutcome::accepted(stream, r));
             }
             Err(p) => results.push(BatchOutcome::failed(stream, p)),
         }
     }
-    touched.sort();
-    touched.dedup();
-    for id in &touched {
-        st.persist.after_write(id).await?;
+    if touched {
+        // One commit round makes every stream this request changed durable.
+        st.persist.after_write().await?;
     }
     st.metrics
         .batch_latency

@@ -113,26 +113,18 @@ impl Persistence {
         Ok(Self { inner })
     }
 
-    /// Memory only (tests, `--durability none`).
-    #[must_use]
-    pub fn none() -> Self {
-        Self { inner: Inner::None }
-    }
-
-    /// Called after stream `id` changed (or was deleted); in `sync` mode
-    /// returns only once the change is on disk.
-    pub async fn after_write(&self, id: &str) -> Result<(), ApiError> {
+    /// Called after a request changed (or deleted) streams; in `sync` mode
+    /// returns only once every change made before the call is on disk (one
+    /// commit round writes every dirty stream, so no id is needed).
+    pub async fn after_write(&self) -> Result<(), ApiError> {
         let Inner::Sync(committer) = &self.inner else {
             return Ok(());
         };
         let (tx, rx) = tokio::sync::oneshot::channel();
         match committer.read().as_ref() {
-            Some(c) => c.commit_with(
-                id,
-                Box::new(move |r| {
-                    let _ = tx.send(r);
-                }),
-            ),
+            Some(c) => c.commit_with(Box::new(move |r| {
+                let _ = tx.send(r);
+            })),
             None => {
                 return Err(ApiError::Unavailable(
                     "shutting down: not accepting writes".into(),
