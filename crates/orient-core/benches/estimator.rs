@@ -9,8 +9,7 @@
 //! right before or after by `bench/estimation/run.sh`, which prints it (BENCHMARKS.md
 //! §Estimation).
 
-#[path = "../tests/common/mod.rs"]
-mod common;
+use orient_testkit as common;
 
 use common::broad::default_config;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};

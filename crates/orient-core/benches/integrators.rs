@@ -12,8 +12,7 @@
 //! `std::hint::black_box` is used rather than `criterion::black_box`: in
 //! criterion 0.8 the latter is a deprecated alias of the former.
 
-#[path = "../tests/common/mod.rs"]
-mod common;
+use orient_testkit as common;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::UnitQuaternion;

@@ -6,10 +6,8 @@
 //! `--exp` for the `exp` integrator): prints BROAD's figures and the NEES, or
 //! with `--out` one line per sample `qx,qy,qz,qw` (for `bench/estimation/`).
 
-#[path = "../tests/common/broad.rs"]
-mod broad;
-
 use orient_core::{EstimatorConfig, EstimatorKind};
+use orient_testkit::broad;
 use std::io::Write;
 
 fn config(kind: &str) -> Result<EstimatorConfig, String> {

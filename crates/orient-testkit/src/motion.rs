@@ -1,5 +1,5 @@
-//! Shared helpers for the core's integration tests: analytic trajectories.
-#![allow(dead_code)]
+//! Analytic trajectories with closed-form body rates, a small deterministic
+//! PRNG and jittered sample times.
 
 use orient_core::quat::{Quat, Vec3, conj, mul, quat, vector_part};
 
@@ -40,6 +40,7 @@ pub fn numeric_body_rate(f: impl Fn(f64) -> Quat, t: f64) -> Vec3 {
 /// A small deterministic PRNG (SplitMix64) so tests need no seed plumbing.
 pub struct SplitMix(pub u64);
 impl SplitMix {
+    /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
@@ -68,4 +69,3 @@ pub fn sample_times(hz: f64, duration_s: f64, jitter: f64, seed: u64) -> Vec<u64
     }
     out
 }
-pub mod broad;

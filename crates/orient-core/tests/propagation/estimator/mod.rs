@@ -6,7 +6,6 @@
 mod broad;
 mod robust;
 
-use crate::common::SplitMix;
 use orient_core::integrate::PropagatorConfig;
 use orient_core::quat::{Quat, Vec3, conj, identity, mul, quat};
 use orient_core::rotation::{angle_between, from_rotation_vector, rotate};
@@ -14,8 +13,9 @@ use orient_core::{
     Estimator, EstimatorConfig, EstimatorKind, GyroFrame, ImuSample, Integrator, Propagator,
     RateSample,
 };
+use orient_testkit::SplitMix;
 
-pub(crate) use crate::common::broad::default_config as config;
+pub(crate) use orient_testkit::broad::default_config as config;
 
 #[test]
 fn gyro_mode_is_the_propagator_bit_for_bit() {
@@ -89,7 +89,7 @@ pub(crate) fn motion(t: f64) -> Quat {
 }
 
 pub(crate) fn motion_rate(t: f64) -> Vec3 {
-    crate::common::numeric_body_rate(motion, t)
+    orient_testkit::numeric_body_rate(motion, t)
 }
 
 pub(crate) const MAG_WORLD: Vec3 = Vec3::new(0.0, 20.0, -40.0);

@@ -13,13 +13,11 @@
 //! at least 5e-3 (over 10⁶ times the tolerance), with `v` either the relative
 //! or the inertial velocity.
 
-mod common;
-
-use common::*;
 use nalgebra::{Matrix3, SVector};
 use orient_core::quat::{Quat, Vec3, conj, mul, normalize, quat, vector_part};
 use orient_core::rotation::{from_rotation_vector, rotate, to_matrix};
 use orient_core::{Forces, fictitious_forces};
+use orient_testkit::*;
 use proptest::prelude::*;
 use std::f64::consts::PI;
 
@@ -36,7 +34,7 @@ trait Motion {
     fn alpha(&self, t: f64) -> Vec3;
 }
 
-/// The coning motion of `tests/common.rs`: `Rz(Ωt) Rx(β) Rz(−Ωt)`.
+/// The coning motion of `orient_testkit::motion`: `Rz(Ωt) Rx(β) Rz(−Ωt)`.
 struct Coning {
     om: f64,
     beta: f64,

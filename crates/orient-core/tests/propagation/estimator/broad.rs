@@ -1,16 +1,16 @@
 //! Accuracy on the BROAD recordings in `../shared/data/broad/` (BROAD's metric,
-//! see `tests/common/broad.rs`): each trial's figures are bounded just above
+//! see `orient_testkit::broad`): each trial's figures are bounded just above
 //! what was measured (BENCHMARKS.md §Estimation; VQF's same-run reference is
 //! in `bench/estimation/`, not here), and the covariance is honest (mean NEES
 //! over the movement phases in [1, 9]). Skips without the data, fails under
 //! `CI=true` without it.
 
 use super::config;
-use crate::common::broad::{self, Align, Errors, Trial};
 use orient_core::integrate::PropagatorConfig;
 use orient_core::quat::Quat;
 use orient_core::rotation::angle_between;
 use orient_core::{EstimatorKind, GyroFrame, Integrator, Propagator, RateSample};
+use orient_testkit::broad::{self, Align, Errors, Trial};
 
 fn trials() -> Vec<Trial> {
     let Some(dir) = broad::data_dir() else {

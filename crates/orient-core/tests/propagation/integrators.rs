@@ -1,16 +1,12 @@
 //! Accuracy of the integrators on trajectories with analytic answers:
 //! constant rate (closed form), the coning benchmark (instant and mean-rate
-//! samples), world-frame rates, gaps; and the estimator built on them
-//! (`estimator/`: `gyro` bit for bit, bias, `imu`/`marg`, BROAD accuracy).
+//! samples), world-frame rates, gaps.
 
-mod common;
-mod estimator;
-
-use common::*;
 use orient_core::integrate::{PropagatorConfig, integrate};
 use orient_core::quat::{Quat, Vec3, mul, quat};
 use orient_core::rotation::{angle_between, from_rotation_vector};
 use orient_core::{GyroFrame, Integrator, Propagator, RateSample, StepOutcome};
+use orient_testkit::*;
 
 const ALL: [Integrator; 3] = [Integrator::Euler, Integrator::Exp, Integrator::Coning];
 

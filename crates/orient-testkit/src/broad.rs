@@ -2,8 +2,7 @@
 //! metric (Laidig et al. 2021, `broad_utils.py`): error quaternion
 //! `q_est ⊗ q_true⁻¹` in ENU; total, heading and inclination RMSE (degrees)
 //! over the samples with `movement = 1` whose truth is known. Shared by the
-//! accuracy test and the `estimate_csv` example (one definition).
-#![allow(dead_code)]
+//! accuracy test, the benches and the `estimate_csv` example (one definition).
 
 use orient_core::integrate::PropagatorConfig;
 use orient_core::quat::{Quat, Vec3, conj, mul, quat};
@@ -15,10 +14,13 @@ use std::path::{Path, PathBuf};
 
 /// One recording.
 pub struct Trial {
+    /// The file's stem.
     pub name: String,
+    /// The sensor samples, in order.
     pub samples: Vec<ImuSample>,
     /// Motion-capture truth (IMU → ENU), `None` where the markers were hidden.
     pub truth: Vec<Option<Quat>>,
+    /// BROAD's `movement` flag of each sample (the metric's samples).
     pub movement: Vec<bool>,
 }
 
@@ -128,14 +130,18 @@ pub fn run(trial: &Trial, config: EstimatorConfig) -> (Vec<Quat>, Vec<Option<[f6
 /// BROAD's figures for one estimate, and the mean NEES where a covariance is given.
 #[derive(Debug, Clone, Copy)]
 pub struct Errors {
+    /// Total error RMSE, degrees.
     pub total_deg: f64,
+    /// Heading error RMSE, degrees.
     pub heading_deg: f64,
+    /// Inclination error RMSE, degrees.
     pub inclination_deg: f64,
     /// Mean of `eᵀ P⁻¹ e` over the movement samples (e: rotation vector of
     /// `q_true ⊗ q⁻¹`, world frame); `NaN` without covariances.
     pub nees: f64,
     /// The same split into the inclination (world x, y) and heading (z) parts.
     pub nees_inclination: f64,
+    /// See `nees_inclination`.
     pub nees_heading: f64,
 }
 
