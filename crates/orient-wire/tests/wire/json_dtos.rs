@@ -2,11 +2,9 @@
 //! the multi-stream answer, problem documents, and what serde_json does with
 //! numbers JSON cannot hold.
 
-mod common;
-
 use std::collections::BTreeMap;
 
-use common::{assert_json_eq, parse_err, round_trip};
+use crate::common::{assert_json_eq, parse_err, round_trip};
 use orient_wire::{
     NonFinite,
     json::{

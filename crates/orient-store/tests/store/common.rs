@@ -1,7 +1,6 @@
-//! Helpers shared by the integration tests: engines, stream configs and
-//! deterministic sample batches.
-
-#![allow(dead_code)] // Each test binary uses a different subset.
+//! Helpers shared by the store's integration tests and the system test
+//! `store_crash` (which includes this file): engines, stream configs,
+//! deterministic sample batches and the consistency check of a snapshot.
 
 use orient_engine::{
     Engine, EngineConfig, EstimatorKind, GyroFrame, Integrator, RateSample, RawBody,
@@ -91,26 +90,6 @@ pub fn batch(from: u64, n: u64) -> Vec<Sample> {
             )
         })
         .collect()
-}
-
-/// As [`batch`], with the first sample `gap_ns` late (to cross `max_gap_s`).
-pub fn batch_after_gap(from: u64, n: u64, gap_ns: u64) -> Vec<Sample> {
-    let mut b = batch(from, n);
-    for s in &mut b {
-        s.t_ns += gap_ns;
-    }
-    b
-}
-
-/// The snapshot's encoding (state record, then every history row): equal
-/// bytes mean bit-identical snapshots.
-pub fn bits(s: &StreamSnapshot) -> Vec<u8> {
-    let mut b = orient_store::codec::encode(s);
-    for e in &s.history {
-        b.extend_from_slice(&e.t_ns.to_le_bytes());
-        b.extend_from_slice(&orient_store::codec::encode_row(&s.id, e));
-    }
-    b
 }
 
 /// Checks the invariants a snapshot of a stream fed by [`batch`] (from 0,

@@ -1,9 +1,7 @@
 //! The store on its own: writes, deletes, reopening, and damaged or foreign
 //! records reported as errors.
 
-mod common;
-
-use common::{batch, engine, put};
+use crate::common::{batch, engine, put};
 use orient_engine::{RawStreamConfig, StreamSnapshot};
 use orient_store::{DB_FILE, DecodeError, Flusher, LAYOUT_VERSION, Store, StoreError, codec};
 use redb::{Database, ReadableDatabase, ReadableTable, TableDefinition};

@@ -1,10 +1,9 @@
 //! Round trips through the store: a restored stream continues bit for bit as
 //! the original, for every integrator and frame.
 
-mod common;
-
-use common::{all_configs, batch, batch_after_gap, bits, engine, put};
+use crate::common::{all_configs, batch, engine, put};
 use orient_engine::{Engine, RawBody, RawStreamConfig};
+use orient_engine::{Sample, StreamSnapshot};
 use orient_store::{Flusher, Store};
 use std::sync::Arc;
 
@@ -99,4 +98,24 @@ fn fresh_short_and_patched_streams_round_trip() {
         a.view("one").unwrap().shm_key,
         b.view("one").unwrap().shm_key
     );
+}
+
+/// As [`batch`], with the first sample `gap_ns` late (to cross `max_gap_s`).
+fn batch_after_gap(from: u64, n: u64, gap_ns: u64) -> Vec<Sample> {
+    let mut b = batch(from, n);
+    for s in &mut b {
+        s.t_ns += gap_ns;
+    }
+    b
+}
+
+/// The snapshot's encoding (state record, then every history row): equal
+/// bytes mean bit-identical snapshots.
+fn bits(s: &StreamSnapshot) -> Vec<u8> {
+    let mut b = orient_store::codec::encode(s);
+    for e in &s.history {
+        b.extend_from_slice(&e.t_ns.to_le_bytes());
+        b.extend_from_slice(&orient_store::codec::encode_row(&s.id, e));
+    }
+    b
 }

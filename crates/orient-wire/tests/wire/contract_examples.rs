@@ -6,9 +6,7 @@
 //! the substitutions that turn it into the concrete document a client would send;
 //! everything else is parsed exactly as the contract shows it.
 
-mod common;
-
-use common::round_trip;
+use crate::common::round_trip;
 use orient_wire::json::{
     AttitudeDoc, Estimator, ForcesDoc, GyroFrame, IngestResponse, Integrator, MultiSamplesRequest,
     Problem, RateSample, SamplesRequest, StreamConfig, StreamConfigRequest,

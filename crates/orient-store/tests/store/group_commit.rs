@@ -1,9 +1,7 @@
 //! Group commit: many threads committing their own streams, sharing
 //! transactions; every acknowledged batch is on disk.
 
-mod common;
-
-use common::{batch, check_consistent, engine, put};
+use crate::common::{batch, check_consistent, engine, put};
 use orient_engine::{Engine, RawStreamConfig};
 use orient_store::{GroupCommitter, RoundReport, Store};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};

@@ -3,9 +3,7 @@
 //! deleted and foreign streams are rewritten or removed in full; damaged rows
 //! are load errors.
 
-mod common;
-
-use common::{batch, engine, put};
+use crate::common::{batch, engine, put};
 use orient_engine::{RawStreamConfig, StreamSnapshot};
 use orient_store::codec::{self, HISTORY_ROW_BYTES};
 use orient_store::{DB_FILE, DecodeError, Flusher, LAYOUT_VERSION, Store, StoreError};
@@ -210,7 +208,7 @@ fn damaged_missing_and_orphan_rows_are_errors() {
         .unwrap()
         .write(&e.take_dirty(), &[])
         .unwrap();
-    let t = |k: u64| k * common::DT_NS;
+    let t = |k: u64| k * crate::common::DT_NS;
     with_history(dir.path(), |h| {
         let mut row = h
             .get(("a-flipped", t(3)))

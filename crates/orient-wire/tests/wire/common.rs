@@ -1,8 +1,6 @@
 //! Helpers shared by the orient-wire integration tests: JSON comparison that treats
 //! `0` and `0.0` as the same number, and round-trip checks.
 
-#![allow(dead_code)]
-
 use serde::{Serialize, de::DeserializeOwned};
 use serde_json::Value;
 
