@@ -6,9 +6,7 @@
 //! Writes go through the same app's router (`App::router`, same state); the
 //! WebSockets go through the socket.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{Value, json};
 use std::net::SocketAddr;

@@ -8,9 +8,7 @@
 //! rejected request (or any read) leaves the pre-created stream exactly as it
 //! was.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use proptest::prelude::*;
 use proptest::test_runner::{Config as PtConfig, TestCaseError, TestRunner};
 use prost::Message;

@@ -4,9 +4,7 @@
 //! `index`; each stream's counters; and its final attitude against a
 //! reference engine fed only the accepted batches. One suite, two transports.
 
-mod common;
-
-use common::{Daemon, PB, check_problem_doc};
+use crate::common::{Daemon, PB, check_problem_doc};
 use orient_engine::{Engine, EngineConfig, GyroFrame, Integrator, RawStreamConfig, StreamId};
 use orient_shm::conformance::{Expect, Reason, Target, UNKNOWN_ID, cases};
 use serde_json::{Map, Value, json};

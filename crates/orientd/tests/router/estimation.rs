@@ -2,8 +2,7 @@
 //! (JSON and protobuf, with their rejections), the attitude document's new
 //! members, and `GET /v1/streams/{id}/history`.
 
-use super::common::*;
-use super::{MS, T0};
+use crate::common::*;
 use prost::Message;
 use serde_json::{Value, json};
 

@@ -4,9 +4,7 @@
 //! declared, every `$ref` resolves, errors are problem+json, the security
 //! scopes follow the contract, and every request example is accepted.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use serde_json::{Value, json};
 use std::collections::BTreeSet;
 

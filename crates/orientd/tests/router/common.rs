@@ -1,15 +1,34 @@
 //! Shared helpers of the HTTP tests: a socket-less client over the real
-//! router, problem+json checks, state observation, and an independent
-//! implementation of the contract's quaternion conventions (plain arrays, no
-//! orient-core) to compute expected answers with.
-
-#![allow(dead_code)]
+//! router, problem+json checks, state observation, and the contract's
+//! quaternion conventions on plain arrays to compute expected answers with
+//! (written here from the contract, except the Hamilton product, which is
+//! orient-core's `quat::mul`, checked against the specification's laws and
+//! nalgebra by orient-core's `laws` tests).
 
 use axum::Router;
 use axum::body::{Body, Bytes};
 use axum::http::{HeaderMap, Method, Request, StatusCode, header};
 use serde_json::Value;
 use tower::ServiceExt;
+
+/// A sample time most tests start at (1 s).
+pub const T0: u64 = 1_000_000_000;
+/// One millisecond in ns.
+pub const MS: u64 = 1_000_000;
+
+/// Samples as `(t_ns, gyro)`.
+pub type Batch = Vec<(u64, [f64; 3])>;
+
+/// A protobuf `SampleBatch` body.
+pub fn pb_batch(t_ns: Vec<u64>, gyro: Vec<f64>) -> Vec<u8> {
+    use prost::Message;
+    orient_wire::pb::SampleBatch {
+        t_ns,
+        gyro,
+        ..Default::default()
+    }
+    .encode_to_vec()
+}
 
 /// Media types.
 pub const JSON: &str = "application/json";
@@ -108,6 +127,43 @@ pub fn check_problem_doc(r: &Reply) -> Value {
         "detail: {p}"
     );
     p
+}
+
+/// One rejected sample request: content type, body, status, `index` in the
+/// problem (if the contract's "which sample" applies).
+pub struct Reject {
+    /// What the case is (for messages).
+    pub what: &'static str,
+    /// The content type sent.
+    pub ct: Option<&'static str>,
+    /// The body sent.
+    pub body: Vec<u8>,
+    /// The status expected.
+    pub status: u16,
+    /// The problem's `index` expected.
+    pub index: Option<u64>,
+}
+
+/// Sends each rejection to stream `id` and checks status, problem body and
+/// that the stream (and the list of streams) is exactly as before.
+pub async fn check_rejections(d: &Daemon, id: &str, cases: &[Reject]) {
+    for c in cases {
+        let before = d.observe(id).await;
+        let r = d
+            .call(
+                "POST",
+                &format!("/v1/streams/{id}/samples"),
+                c.ct,
+                c.body.clone(),
+            )
+            .await;
+        assert_eq!(r.status, c.status, "{}: {}", c.what, r.text());
+        let p = check_problem_doc(&r);
+        if let Some(i) = c.index {
+            assert_eq!(p["index"], i, "{}: {p}", c.what);
+        }
+        assert_eq!(d.observe(id).await, before, "{} changed the state", c.what);
+    }
 }
 
 /// What a test compares before and after a rejected request: the attitude
@@ -233,13 +289,7 @@ impl Daemon {
 
     /// Posts protobuf samples.
     pub async fn post_pb(&self, id: &str, t_ns: Vec<u64>, gyro: Vec<f64>) -> Reply {
-        use prost::Message;
-        let body = orient_wire::pb::SampleBatch {
-            t_ns,
-            gyro,
-            ..Default::default()
-        }
-        .encode_to_vec();
+        let body = pb_batch(t_ns, gyro);
         self.call("POST", &format!("/v1/streams/{id}/samples"), Some(PB), body)
             .await
     }
@@ -332,16 +382,11 @@ pub fn close_m(what: &str, a: [[f64; 3]; 3], b: [[f64; 3]; 3], tol: f64) {
 // Quaternions are [x, y, z, w]; Hamilton product (ii = jj = kk = ijk = −1).
 // ---------------------------------------------------------------------------
 
-/// Hamilton product `a ⊗ b`.
+/// Hamilton product `a ⊗ b` (orient-core's).
 pub fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    let [ax, ay, az, aw] = a;
-    let [bx, by, bz, bw] = b;
-    [
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ]
+    use orient_core::quat::{mul, quat};
+    let p = mul(&quat(a[0], a[1], a[2], a[3]), &quat(b[0], b[1], b[2], b[3]));
+    [p.coords.x, p.coords.y, p.coords.z, p.coords.w]
 }
 
 /// Conjugate.
@@ -390,11 +435,6 @@ pub fn matmul(a: [[f64; 3]; 3], b: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
 /// `m · v`.
 pub fn matvec(m: [[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
     std::array::from_fn(|i| (0..3).map(|k| m[i][k] * v[k]).sum())
-}
-
-/// `Rᵀ`.
-pub fn transpose(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    std::array::from_fn(|i| std::array::from_fn(|j| m[j][i]))
 }
 
 /// Elementary rotation about x.
