@@ -5,11 +5,18 @@
 
 mod support;
 
+mod daemon;
 mod dashboard;
+mod deploy_artifacts;
+mod deploy_k8s;
+mod deploy_nginx;
 mod foxglove;
 mod http_parser;
+mod load_cli;
+mod load_harness;
 mod pyenv;
 mod record;
 mod replay;
 mod smoke;
 mod startup;
+mod store_crash;

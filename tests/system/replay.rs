@@ -7,33 +7,10 @@
 //! its configuration and matches every recorded attitude exactly.
 
 use crate::pyenv;
-use crate::support::{Orientd, bin};
+use crate::support::{Orientd, bin, shared_data};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-/// `../shared/data/REL` beside the repository (or under
-/// `$ORIENTD_SHARED_DATA`): a failure under CI when absent, a skip otherwise.
-fn shared_data(rel: &str) -> Option<PathBuf> {
-    let root = std::env::var_os("ORIENTD_SHARED_DATA").map_or_else(
-        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"),
-        PathBuf::from,
-    );
-    let p = root.join(rel);
-    if p.exists() {
-        return Some(p);
-    }
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "{} is absent under CI",
-        p.display()
-    );
-    eprintln!(
-        "SKIPPED: {} is absent (see shared/data/README.md)",
-        p.display()
-    );
-    None
-}
 
 /// `(t_ns, gyro)` of a BROAD CSV.
 fn broad(path: &Path) -> Vec<(u64, [f64; 3])> {

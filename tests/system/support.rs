@@ -1,11 +1,7 @@
-//! Shared by the tests that run the real binaries (the system tests in
-//! `tests/system/`, and for now the older end-to-end tests in
-//! `crates/orientd/tests/`, which include this file by path): find the
-//! workspace's binaries, spawn `orientd` with a data dir and flags, read its
+//! Shared by the system tests: find the workspace's root, its binaries and
+//! the shared recordings, spawn `orientd` with a data dir and flags, read its
 //! `listening on` line, stop it with SIGTERM (expecting a clean exit) or
 //! SIGKILL. Killed on drop, so nothing outlives a failing test.
-
-#![allow(dead_code)]
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -35,11 +31,7 @@ pub fn bin(name: &str) -> PathBuf {
     static BUILT: OnceLock<PathBuf> = OnceLock::new();
     let dir = BUILT.get_or_init(|| {
         let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-        let root = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .ancestors()
-            .find(|d| d.join("Cargo.lock").exists())
-            .expect("the workspace root (a parent with Cargo.lock)")
-            .to_path_buf();
+        let root = root();
         // Tests run from target/<profile>/deps/; the binaries are one level up.
         let exe = std::env::current_exe().expect("test executable path");
         let dir = exe
@@ -63,6 +55,37 @@ pub fn bin(name: &str) -> PathBuf {
     let path = dir.join(name);
     assert!(path.exists(), "{} was not built", path.display());
     path
+}
+
+/// The workspace root (the parent of this package, `tests/`).
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the workspace root")
+        .to_path_buf()
+}
+
+/// `../shared/data/REL` beside the repository (or under
+/// `$ORIENTD_SHARED_DATA`): a failure under CI when absent (CI always has
+/// `shared/` beside the clone: there a missing recording is a failure, never
+/// a skip counted as a pass), a skip otherwise.
+pub fn shared_data(rel: &str) -> Option<PathBuf> {
+    let dir = std::env::var_os("ORIENTD_SHARED_DATA")
+        .map_or_else(|| root().join("../shared/data"), PathBuf::from);
+    let p = dir.join(rel);
+    if p.exists() {
+        return Some(p);
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "{} is absent under CI",
+        p.display()
+    );
+    eprintln!(
+        "SKIPPED: {} is absent (see shared/data/README.md)",
+        p.display()
+    );
+    None
 }
 
 /// A program on `PATH` (or in the system directories tests may not have on
@@ -154,6 +177,18 @@ impl Orientd {
     /// As [`Orientd::start`], listening on `listen` (e.g. the address of a
     /// daemon that just stopped, to restart it where its clients are).
     pub fn start_on(listen: &str, data_dir: &Path, args: &[&str]) -> Orientd {
+        Self::try_start_on(listen, data_dir, args).unwrap_or_else(|(line, log)| {
+            panic!("unexpected first line {line:?}; orientd's log: {log}")
+        })
+    }
+
+    /// As [`Orientd::start_on`], or, when orientd does not start listening
+    /// (e.g. it refuses its configuration), its first stdout line and its log.
+    pub fn try_start_on(
+        listen: &str,
+        data_dir: &Path,
+        args: &[&str],
+    ) -> Result<Orientd, (String, String)> {
         std::fs::create_dir_all(data_dir.parent().unwrap_or(Path::new(".")))
             .expect("data dir parent");
         let log = std::fs::File::create(data_dir.with_extension("log")).expect("log file");
@@ -169,20 +204,26 @@ impl Orientd {
         BufReader::new(child.stdout.take().expect("stdout"))
             .read_line(&mut line)
             .expect("read the listening line");
-        let addr = line
-            .strip_prefix("listening on http://")
-            .unwrap_or_else(|| {
-                let log =
-                    std::fs::read_to_string(data_dir.with_extension("log")).unwrap_or_default();
-                panic!("unexpected first line {line:?}; orientd's log: {log}")
-            })
-            .trim()
-            .to_string();
+        let Some(addr) = line.strip_prefix("listening on http://") else {
+            // End of output means it exited (e.g. refusing its configuration).
+            if !line.is_empty() {
+                let _ = child.kill();
+            }
+            let _ = child.wait();
+            let log = std::fs::read_to_string(data_dir.with_extension("log")).unwrap_or_default();
+            return Err((line, log));
+        };
+        let addr = addr.trim().to_string();
         assert!(
             addr.starts_with("127.0.0.1:") && !addr.ends_with(":0"),
             "{addr}"
         );
-        Orientd { child, addr }
+        Ok(Orientd { child, addr })
+    }
+
+    /// As [`Orientd::try_start_on`] on `127.0.0.1:0`.
+    pub fn try_start(data_dir: &Path, args: &[&str]) -> Result<Orientd, (String, String)> {
+        Self::try_start_on("127.0.0.1:0", data_dir, args)
     }
 
     /// `http://IP:PORT`.

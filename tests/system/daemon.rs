@@ -10,8 +10,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-#[path = "../../../tests/system/support.rs"]
-mod support;
+use crate::support;
 
 use support::Orientd;
 
@@ -265,7 +264,7 @@ fn kill9_in_sync_mode_keeps_every_acknowledged_sample() {
 
 #[test]
 fn refuses_open_api_on_non_loopback() {
-    let out = Command::new(env!("CARGO_BIN_EXE_orientd"))
+    let out = Command::new(support::bin("orientd"))
         .args(["--listen", "0.0.0.0:0", "--durability", "none", "--no-shm"])
         .output()
         .unwrap();

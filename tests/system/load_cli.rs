@@ -1,10 +1,11 @@
 //! The `orient-load` binary without a daemon: exit codes and messages for an
 //! unreachable daemon and bad arguments, and `--help` documenting every flag.
 
+use crate::support;
 use std::process::Command;
 
 fn orient_load(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_orient-load"))
+    Command::new(support::bin("orient-load"))
         .args(args)
         .output()
         .expect("run orient-load")
@@ -96,7 +97,7 @@ fn help_documents_every_flag_and_the_exit_codes() {
     assert!(help.contains("Exit codes"), "{help}");
     // The README documents the same flags.
     let readme =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+        std::fs::read_to_string(support::root().join("crates/orient-load/README.md")).unwrap();
     for line in help.lines().map(str::trim).filter(|l| l.starts_with("--")) {
         let flag = line.split([' ', ',', '<']).next().unwrap();
         if flag != "--help" && flag != "--version" {

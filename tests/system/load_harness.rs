@@ -6,10 +6,7 @@
 //! 127.0.0.1:0; `--no-shm`, or for the shared-memory runs a per-test
 //! `--shm-prefix`) and stops it with SIGTERM. No test asserts a speed.
 
-use std::path::{Path, PathBuf};
-
-#[path = "../../../tests/system/support.rs"]
-mod support;
+use crate::support::{self, shared_data};
 
 use clap::Parser;
 use orient_load::{Args, LoadError, Report};
@@ -236,28 +233,6 @@ async fn constant_rate_with_euler_passes() {
     let r = r.expect("run");
     check_consistent(&r, &j.expect("json"));
     assert!(r.passed(), "{}", r.table());
-}
-
-fn shared_data(rel: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        // CI always has shared/ beside the clone: there a missing recording is a
-        // failure, never a skip counted as a pass.
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "{} is absent under CI",
-            p.display()
-        );
-        eprintln!(
-            "skipping: {} is absent (see shared/data/README.md)",
-            p.display()
-        );
-        None
-    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
