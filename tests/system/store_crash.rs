@@ -83,7 +83,7 @@ fn crash_child_mode() {
                 while start.elapsed() < CHILD_MAX_RUN {
                     let n = e.view(id).unwrap().counters.accepted;
                     e.ingest(id, &batch(n, BATCH)).unwrap();
-                    gc.commit(id).unwrap();
+                    gc.commit().unwrap();
                     let mut out = std::io::stdout().lock();
                     writeln!(out, "ack {id} {}", n + BATCH).unwrap();
                     out.flush().unwrap();
