@@ -10,6 +10,7 @@ mod dashboard;
 mod deploy_artifacts;
 mod deploy_k8s;
 mod deploy_nginx;
+mod estimation;
 mod foxglove;
 mod http_parser;
 mod load_cli;
