@@ -362,6 +362,18 @@ impl Engine {
         v
     }
 
+    /// Every stream's id, sorted: a pointer copy per stream, no stream lock
+    /// (for pages of the list, each row then read with [`Engine::view`]).
+    #[must_use]
+    pub fn ids(&self) -> Vec<Arc<str>> {
+        let mut v: Vec<Arc<str>> = Vec::with_capacity(self.len());
+        for sh in &self.shards {
+            v.extend(sh.read().keys().cloned());
+        }
+        v.sort_unstable();
+        v
+    }
+
     /// The current attitude.
     pub fn attitude(&self, id: &str) -> Result<AttitudeView, NotFound> {
         Ok(self.cell(id)?.stream.lock().attitude())

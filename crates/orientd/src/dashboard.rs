@@ -272,7 +272,7 @@ async fn stream_page(
 ) -> Result<Response, ApiError> {
     let Query(q) = Query::<PageQuery>::try_from_uri(&uri)
         .map_err(|e| ApiError::BadRequest(format!("bad query string: {}", e.body_text())))?;
-    let filter = q.filter.unwrap_or_default().to_ascii_lowercase();
+    let filter = q.filter.unwrap_or_default();
     if filter.len() > MAX_FILTER {
         return Err(ApiError::BadRequest(format!(
             "filter is {} bytes; at most {MAX_FILTER}",
@@ -286,19 +286,23 @@ async fn stream_page(
         )));
     }
     let offset = q.offset.unwrap_or(0);
-    let all = st.engine.list();
-    let total = all.len();
-    let matching: Vec<_> = all
+    // Only ids are copied for the whole list (a pointer each, no stream
+    // lock); the rows of the page alone are read in full. A stream deleted
+    // between the two is left out of the page.
+    let ids = st.engine.ids();
+    let total = ids.len();
+    let matching: Vec<&Arc<str>> = ids
         .iter()
-        .filter(|v| filter.is_empty() || v.id.to_ascii_lowercase().contains(&filter))
+        .filter(|id| contains_ignoring_ascii_case(id, filter.as_bytes()))
         .collect();
     let now = Instant::now();
     let streams = matching
         .iter()
         .skip(offset)
         .take(limit)
+        .filter_map(|id| st.engine.view(id).ok())
         .map(|v| StreamRow {
-            description: description(v),
+            description: description(&v),
             t_ns: v.t_ns,
             age_s: st.arrivals.age_s(&v.id, now),
         })
@@ -311,6 +315,16 @@ async fn stream_page(
         streams,
     })
     .into_response())
+}
+
+/// Whether `id` contains `needle`, ASCII letters compared without case; the
+/// empty needle is in every id.
+fn contains_ignoring_ascii_case(id: &str, needle: &[u8]) -> bool {
+    needle.is_empty()
+        || id
+            .as_bytes()
+            .windows(needle.len())
+            .any(|w| w.eq_ignore_ascii_case(needle))
 }
 
 // ---------------------------------------------------------------------------
@@ -371,6 +385,25 @@ async fn health(State(st): State<Arc<AppState>>) -> Json<Health> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_filter_is_an_ascii_case_insensitive_substring() {
+        for (id, needle, found) in [
+            ("Robot-A", "", true),
+            ("Robot-A", "robot", true),
+            ("Robot-A", "T-a", true),
+            ("Robot-A", "Robot-A", true),
+            ("Robot-A", "robot-ab", false),
+            ("Robot-A", "b-a", false),
+            ("", "x", false),
+        ] {
+            assert_eq!(
+                contains_ignoring_ascii_case(id, needle.as_bytes()),
+                found,
+                "{id:?} {needle:?}"
+            );
+        }
+    }
 
     #[test]
     fn every_embedded_file_has_a_distinct_path_and_the_page_comes_first() {
