@@ -9,7 +9,8 @@ set -euo pipefail
 cd "$(dirname "$0")/../../.."
 OUT=${1:-$(mktemp -d /tmp/orient-headline.XXXXXX)}
 mkdir -p "$OUT"
-cargo build --release -q -p orientd -p orient-load
+cargo build --workspace --release --bins -q
+BIN=${CARGO_TARGET_DIR:-target}/release
 echo "commit $(git rev-parse --short HEAD), $(nproc) CPUs, load average: $(cut -d' ' -f1-3 /proc/loadavg), reports in $OUT" >&2
 echo "| transport | streams | accepted samples/s | p99 freshness | p99 request | max attitude error | harness cores | machine busy |"
 echo "|---|---|---|---|---|---|---|---|"
@@ -17,7 +18,7 @@ run() { # NAME STREAMS TRANSPORT [ENCODING]
   local name=$1 n=$2 transport=$3 enc=${4:-json} d="$OUT/$1-$2" shm
   mkdir -p "$d"
   if [ "$transport" = shm ]; then shm=(--shm-prefix "olh-$$-$n"); else shm=(--no-shm); fi
-  target/release/orientd --listen 127.0.0.1:0 --durability none --data-dir "$d/data" --log warn "${shm[@]}" >"$d/out" 2>"$d/err" &
+  "$BIN"/orientd --listen 127.0.0.1:0 --durability none --data-dir "$d/data" --log warn "${shm[@]}" >"$d/out" 2>"$d/err" &
   local pid=$!
   for _ in $(seq 100); do grep -q listening "$d/out" 2>/dev/null && break; sleep 0.05; done
   local url; url=$(sed -n 's/^listening on //p' "$d/out")
@@ -25,7 +26,7 @@ run() { # NAME STREAMS TRANSPORT [ENCODING]
     --connections 8 --freshness-streams 4 --progress never --json "$d/report.json")
   if [ "$transport" = shm ]; then args+=("${shm[@]}"); else args+=(--encoding "$enc"); fi
   local rc=0
-  target/release/orient-load "${args[@]}" >"$d/summary.txt" 2>&1 || rc=$?
+  "$BIN"/orient-load "${args[@]}" >"$d/summary.txt" 2>&1 || rc=$?
   kill -TERM "$pid"; wait "$pid" || true
   python3 - "$d/report.json" "$name" "$n" "$rc" <<'PY'
 import json, sys

@@ -14,8 +14,9 @@ OUT=${1:-$(mktemp -d /tmp/orient-record.XXXXXX)}
 ROUNDS=${2:-3}
 PROFILE=${PROFILE:-release}
 mkdir -p "$OUT"
-if [ "$PROFILE" = release ]; then BIN=target/release; else BIN=target/debug; fi
-cargo build --profile "$PROFILE" -q -p orientd -p orient-load
+T=${CARGO_TARGET_DIR:-target}
+if [ "$PROFILE" = release ]; then BIN=$T/release; else BIN=$T/debug; fi
+cargo build --workspace --profile "$PROFILE" --bins -q
 echo "commit $(git rev-parse --short HEAD), profile $PROFILE, $(nproc) CPUs, load average: $(cut -d' ' -f1-3 /proc/loadavg), reports in $OUT" >&2
 echo "| run | accepted samples/s | vs. plain | bytes written / sample | dropped batches |"
 echo "|---|---|---|---|---|"

@@ -12,7 +12,7 @@ case "$TRANSPORT" in
   *) echo "TRANSPORT must be http or shm" >&2; exit 2 ;;
 esac
 BIN=${CARGO_TARGET_DIR:-target}/release
-cargo build --release -q -p orientd -p orient-load --bin orientd --bin orient-load
+cargo build --workspace --release --bins -q
 T=$(mktemp -d)
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 "$BIN"/orientd --listen 127.0.0.1:0 "${DAEMON_SHM[@]}" --durability snapshot --data-dir "$T/data" --log warn >"$T/out" 2>"$T/err" &
