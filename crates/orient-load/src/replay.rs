@@ -9,22 +9,25 @@
 //!   as it is (protobuf), and every recorded attitude (`/orientd/{id}/attitude`,
 //!   written after the batch it follows) is compared with the daemon's answer
 //!   to that batch: same `t_ns`, and the angle between the quaternions.
-//! - ROS 2 bags: `sensor_msgs/msg/Imu` (CDR) → `t_ns` from `header.stamp`,
-//!   gyro from `angular_velocity`, acc from `linear_acceleration`; batches of
-//!   `--batch` samples. A stamp not after the previous one of its topic is
-//!   reported and skipped.
+//! - ROS 2 bags: one stream per `sensor_msgs/msg/Imu` topic (CDR) → `t_ns`
+//!   from `header.stamp`, gyro from `angular_velocity`, acc from
+//!   `linear_acceleration`, and `sensor_msgs/msg/MagneticField` (tesla) from
+//!   the topic that joins it as mag ([`crate::ros`] says which topic joins
+//!   which, and how readings ride on samples); batches of `--batch` samples.
+//!   A stamp not after the previous one of its topic is reported and skipped.
 //!
-//! The file is read whole (a recording file is at most `--record-max-mb`); a
-//! file that ends early (the daemon was killed) is replayed up to its last
-//! complete chunk, with a warning.
+//! The file is read as a stream (its summary, when it has one, for the list
+//! of channels; then its messages in file order), so memory grows with the
+//! largest chunk, not with the file. A file that ends early (the daemon was
+//! killed) is replayed up to its last complete chunk, with a warning.
 
-use crate::cdr;
+use crate::{cdr, ros};
 use clap::ValueEnum;
 use orient_wire::json::{IngestResponse, SampleJson, SamplesRequest};
 use orient_wire::pb;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use thiserror::Error;
 
@@ -41,7 +44,9 @@ pub enum ReplayPace {
 #[derive(Debug, Clone, clap::Args)]
 pub struct ReplayArgs {
     /// The MCAP file: an orientd recording, or a ROS 2 bag with
-    /// sensor_msgs/msg/Imu messages (CDR).
+    /// sensor_msgs/msg/Imu messages (CDR), and optionally
+    /// sensor_msgs/msg/MagneticField messages (tesla) sent as the mag of the
+    /// Imu topic of their namespace (or of the only Imu topic).
     pub file: PathBuf,
     /// Base URL of the daemon (http only).
     #[arg(long, default_value = "http://127.0.0.1:8080")]
@@ -49,8 +54,9 @@ pub struct ReplayArgs {
     /// Bearer token (needs `admin` and `write`). Also ORIENT_LOAD_TOKEN.
     #[arg(long, env = "ORIENT_LOAD_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
-    /// Replay only this topic (repeatable): a ROS 2 Imu topic, or an orientd
-    /// `/orientd/{id}/samples` topic. Default: every such topic.
+    /// Replay only this topic (repeatable): a ROS 2 Imu or MagneticField
+    /// topic, or an orientd `/orientd/{id}/samples` topic. Default: every
+    /// such topic.
     #[arg(long = "topic", value_name = "T")]
     pub topics: Vec<String>,
     /// The id of the stream to replay into (only when one stream or topic is
@@ -121,9 +127,14 @@ pub struct StreamReport {
     pub samples: u64,
     /// Batches the daemon refused (with the first few reasons).
     pub rejected_batches: u64,
-    /// Messages skipped: a stamp not after the previous one (ROS bags), or
-    /// undecodable.
+    /// Messages skipped: a stamp not after the previous one of its topic
+    /// (ROS bags), or undecodable.
     pub skipped: u64,
+    /// ROS bags: magnetometer readings sent (each on an Imu sample).
+    pub mag_samples: u64,
+    /// ROS bags: magnetometer readings dropped (a newer one rode on the same
+    /// Imu sample, or no Imu sample came after it).
+    pub mag_dropped: u64,
     /// The first few skips and refusals, explained.
     pub notes: Vec<String>,
     /// Recorded attitudes compared with the daemon's.
@@ -148,6 +159,8 @@ pub struct ReplayReport {
     pub messages: u64,
     /// Why the file ended early, if it did.
     pub truncated: Option<String>,
+    /// About the file as a whole (e.g. a MagneticField topic not replayed).
+    pub notes: Vec<String>,
     /// Per stream, by stream id.
     pub streams: BTreeMap<String, StreamReport>,
     /// Whether every batch was accepted and every checked attitude within the
@@ -171,6 +184,9 @@ impl ReplayReport {
                 .map(|t| format!(" (file ends early: {t})"))
                 .unwrap_or_default()
         );
+        for n in &self.notes {
+            let _ = writeln!(s, "{n}");
+        }
         let _ = writeln!(
             s,
             "{:<24} {:>8} {:>10} {:>8} {:>8} {:>8} {:>10} {:>12}",
@@ -196,6 +212,13 @@ impl ReplayReport {
                 r.attitudes_unmatched,
                 r.max_difference_rad
             );
+            if r.mag_samples + r.mag_dropped > 0 {
+                let _ = writeln!(
+                    s,
+                    "  magnetometer readings: {} sent on Imu samples, {} dropped",
+                    r.mag_samples, r.mag_dropped
+                );
+            }
             for n in &r.notes {
                 let _ = writeln!(s, "  {n}");
             }
@@ -306,6 +329,8 @@ enum Source {
     Attitude { id: String },
     /// ROS 2 `sensor_msgs/msg/Imu`.
     Imu,
+    /// ROS 2 `sensor_msgs/msg/MagneticField`.
+    Mag,
     /// Anything else (including orientd transforms): ignored.
     Other,
 }
@@ -334,7 +359,8 @@ fn classify(ch: &mcap::Channel<'_>) -> Source {
                 id: ch.topic["/orientd/".len()..ch.topic.len() - "/attitude".len()].to_string(),
             }
         }
-        ("sensor_msgs/msg/Imu", "cdr") => Source::Imu,
+        (ros::IMU, "cdr") => Source::Imu,
+        (ros::MAG, "cdr") => Source::Mag,
         _ => Source::Other,
     }
 }
@@ -344,9 +370,8 @@ struct Live {
     report: StreamReport,
     /// The channel (epoch) its samples came from last (orientd recordings).
     channel: Option<u16>,
-    /// ROS: the last stamp taken, and the batch being filled.
-    last_t_ns: Option<u64>,
-    pending: Vec<SampleJson>,
+    /// ROS: the samples being gathered.
+    merge: ros::Merge,
 }
 
 impl Live {
@@ -358,8 +383,7 @@ impl Live {
                 ..StreamReport::default()
             },
             channel: None,
-            last_t_ns: None,
-            pending: Vec::new(),
+            merge: ros::Merge::default(),
         }
     }
 
@@ -379,6 +403,80 @@ impl Live {
             }
         }
     }
+
+    fn skipped(&mut self, note: String) {
+        self.report.skipped += 1;
+        self.report.note(note);
+    }
+}
+
+/// A channel of the file.
+type ChannelRef = std::sync::Arc<mcap::Channel<'static>>;
+
+/// The channels of the file: from its summary, or (a file without one, e.g.
+/// cut short) from a first pass over its messages. Reads the file as a
+/// stream, never whole.
+fn channels(path: &Path) -> Result<Vec<ChannelRef>, ReplayError> {
+    if let Some(s) = summary(path)? {
+        return Ok(s.channels.into_values().collect());
+    }
+    let mut seen: BTreeMap<u16, ChannelRef> = BTreeMap::new();
+    for m in mcap::io::MessageReader::new(open(path)?).map_while(Result::ok) {
+        seen.entry(m.channel.id).or_insert(m.channel);
+    }
+    Ok(seen.into_values().collect())
+}
+
+/// The file's summary section, if it has a readable one.
+fn summary(path: &Path) -> Result<Option<mcap::Summary>, ReplayError> {
+    use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+    use std::io::{Read, Seek};
+    let mut file = open(path)?;
+    let size = file
+        .get_ref()
+        .metadata()
+        .map_err(|e| ReplayError::File(format!("cannot read {}: {e}", path.display())))?
+        .len();
+    let mut reader =
+        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
+    while let Some(event) = reader.next_event() {
+        let step = match event {
+            Ok(SummaryReadEvent::ReadRequest(n)) => {
+                file.read(reader.insert(n)).map(|r| reader.notify_read(r))
+            }
+            Ok(SummaryReadEvent::SeekRequest(to)) => {
+                file.seek(to).map(|pos| reader.notify_seeked(pos))
+            }
+            // No summary to be had (cut short, not MCAP): the caller reads on.
+            Err(_) => return Ok(None),
+        };
+        if step.is_err() {
+            return Ok(None);
+        }
+    }
+    Ok(reader.finish())
+}
+
+fn open(path: &Path) -> Result<std::io::BufReader<std::fs::File>, ReplayError> {
+    std::fs::File::open(path)
+        .map(std::io::BufReader::new)
+        .map_err(|e| ReplayError::File(format!("cannot read {}: {e}", path.display())))
+}
+
+/// A replay in progress.
+struct Replay<'a> {
+    args: &'a ReplayArgs,
+    daemon: Daemon,
+    /// The PUT body of streams made from ROS topics.
+    ros_config: String,
+    report: ReplayReport,
+    live: HashMap<String, Live>,
+    /// The daemon stream each recorded stream id or Imu topic replays into.
+    sources: HashMap<String, String>,
+    /// The Imu topic each MagneticField topic joins.
+    mag_of: HashMap<String, String>,
+    /// Whether orientd samples / ROS messages were replayed.
+    kinds: (bool, bool),
 }
 
 /// Runs the replay.
@@ -395,8 +493,7 @@ pub fn run(args: &ReplayArgs) -> Result<ReplayReport, ReplayError> {
     let ros_config = args.config.clone().unwrap_or_else(|| "{}".into());
     serde_json::from_str::<serde_json::Value>(&ros_config)
         .map_err(|e| ReplayError::Args(format!("--config is not JSON: {e}")))?;
-    let bytes = std::fs::read(&args.file)
-        .map_err(|e| ReplayError::File(format!("cannot read {}: {e}", args.file.display())))?;
+    let channels = channels(&args.file)?;
     let daemon = Daemon {
         http: reqwest::blocking::Client::builder()
             .timeout(Duration::from_secs(60))
@@ -405,156 +502,235 @@ pub fn run(args: &ReplayArgs) -> Result<ReplayReport, ReplayError> {
         url: args.url.trim_end_matches('/').to_string(),
         token: args.token.clone(),
     };
-    let wanted = |topic: &str| args.topics.is_empty() || args.topics.iter().any(|t| t == topic);
+    let mut r = Replay {
+        args,
+        daemon,
+        ros_config,
+        report: ReplayReport::default(),
+        live: HashMap::new(),
+        sources: HashMap::new(),
+        mag_of: HashMap::new(),
+        kinds: (false, false),
+    };
+    r.pair_topics(&channels);
+    r.messages()?;
+    r.finish()
+}
 
-    let mut report = ReplayReport::default();
-    let mut live: HashMap<String, Live> = HashMap::new();
-    // The daemon stream each recorded stream id replays into.
-    let mut sources: HashMap<String, String> = HashMap::new();
-    let mut kinds = (false, false);
-    let started = Instant::now();
-    let mut first_log_time: Option<u64> = None;
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| {
-        ReplayError::File(format!("{} is not an MCAP file: {e}", args.file.display()))
-    })?;
-    for message in stream {
-        let message = match message {
-            Ok(m) => m,
+impl Replay<'_> {
+    fn wanted(&self, topic: &str) -> bool {
+        self.args.topics.is_empty() || self.args.topics.iter().any(|t| t == topic)
+    }
+
+    /// Decides which Imu topic each wanted MagneticField topic joins.
+    fn pair_topics(&mut self, channels: &[ChannelRef]) {
+        let of_kind = |kind: fn(&Source) -> bool| {
+            let mut t: Vec<&str> = channels
+                .iter()
+                .filter(|c| kind(&classify(c)) && self.wanted(&c.topic))
+                .map(|c| c.topic.as_str())
+                .collect();
+            t.sort_unstable();
+            t.dedup();
+            t
+        };
+        let imu = of_kind(|s| matches!(s, Source::Imu));
+        let mag = of_kind(|s| matches!(s, Source::Mag));
+        let (pairs, notes) = ros::pair_mag_topics(&imu, &mag);
+        self.mag_of = pairs;
+        self.report.notes = notes;
+    }
+
+    /// Replays every message of the file, in file order, reading it as a
+    /// stream (memory grows with the largest chunk, not the file).
+    fn messages(&mut self) -> Result<(), ReplayError> {
+        let started = Instant::now();
+        let mut first_log_time: Option<u64> = None;
+        for message in mcap::io::MessageReader::new(open(&self.args.file)?) {
+            let message = match message {
+                Ok(m) => m,
+                Err(mcap::McapError::BadMagic) if self.report.messages == 0 => {
+                    return Err(ReplayError::File(format!(
+                        "{} is not an MCAP file",
+                        self.args.file.display()
+                    )));
+                }
+                Err(e) => {
+                    self.report.truncated = Some(e.to_string());
+                    break;
+                }
+            };
+            self.report.messages += 1;
+            let source = classify(&message.channel);
+            let topic = message.channel.topic.as_str();
+            let take = match &source {
+                Source::Other => false,
+                // An attitude topic goes with its stream's samples topic.
+                Source::Attitude { id } => self.wanted(&format!("/orientd/{id}/samples")),
+                Source::Mag => self.mag_of.contains_key(topic),
+                Source::Samples { .. } | Source::Imu => self.wanted(topic),
+            };
+            if !take {
+                continue;
+            }
+            if self.args.pace == ReplayPace::Recorded {
+                let first = *first_log_time.get_or_insert(message.log_time);
+                let due = Duration::from_nanos(message.log_time.saturating_sub(first));
+                if let Some(wait) = due.checked_sub(started.elapsed()) {
+                    std::thread::sleep(wait);
+                }
+            }
+            match source {
+                Source::Other => {}
+                Source::Samples { id, config } => self.samples(&message, &id, &config)?,
+                Source::Attitude { id } => {
+                    if let Some(l) = self.sources.get(&id).and_then(|t| self.live.get_mut(t)) {
+                        compare(l, &message.data);
+                    }
+                }
+                Source::Imu => self.imu(topic, &message.data)?,
+                Source::Mag => {
+                    let imu_topic = self.mag_of[topic].clone();
+                    self.mag(&imu_topic, &message.data)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// An orientd batch: (re)creates its stream on a new channel, sends it.
+    fn samples(
+        &mut self,
+        message: &mcap::Message<'_>,
+        id: &str,
+        config: &str,
+    ) -> Result<(), ReplayError> {
+        self.kinds.0 = true;
+        let target = target_of(self.args, &mut self.sources, id, id)?;
+        let l = self
+            .live
+            .entry(target.clone())
+            .or_insert_with(|| Live::new(target.clone(), message.channel.topic.clone()));
+        if l.channel != Some(message.channel.id) {
+            self.daemon.create(&target, config)?;
+            l.channel = Some(message.channel.id);
+            l.report.creates += 1;
+        }
+        let n = match <pb::SampleBatch as prost::Message>::decode(&message.data[..]) {
+            Ok(b) => b.len(),
             Err(e) => {
-                report.truncated = Some(e.to_string());
-                break;
+                l.skipped(format!("an undecodable batch: {e}"));
+                return Ok(());
             }
         };
-        report.messages += 1;
-        let source = classify(&message.channel);
-        let topic = message.channel.topic.clone();
-        match &source {
-            Source::Other => continue,
-            // An attitude topic goes with its stream's samples topic.
-            Source::Attitude { id } if !wanted(&format!("/orientd/{id}/samples")) => continue,
-            Source::Samples { .. } | Source::Imu if !wanted(&topic) => continue,
-            _ => {}
+        let answer = self
+            .daemon
+            .post(&target, pb::CONTENT_TYPE, message.data.to_vec())?;
+        l.answered(answer, n);
+        Ok(())
+    }
+
+    /// The stream of the Imu topic `topic` (created on first use), and the
+    /// daemon to send to it.
+    fn ros_stream(&mut self, topic: &str) -> Result<(&Daemon, &mut Live), ReplayError> {
+        self.kinds.1 = true;
+        let target = target_of(
+            self.args,
+            &mut self.sources,
+            topic,
+            &stream_id_for_topic(topic),
+        )?;
+        let l = self
+            .live
+            .entry(target.clone())
+            .or_insert_with(|| Live::new(target.clone(), topic.to_string()));
+        if l.report.creates == 0 {
+            self.daemon.create(&target, &self.ros_config)?;
+            l.report.creates = 1;
         }
-        if args.pace == ReplayPace::Recorded {
-            let first = *first_log_time.get_or_insert(message.log_time);
-            let due = Duration::from_nanos(message.log_time.saturating_sub(first));
-            if let Some(wait) = due.checked_sub(started.elapsed()) {
-                std::thread::sleep(wait);
-            }
+        Ok((&self.daemon, l))
+    }
+
+    fn imu(&mut self, topic: &str, data: &[u8]) -> Result<(), ReplayError> {
+        let batch = self.args.batch;
+        let (daemon, l) = self.ros_stream(topic)?;
+        let taken = match cdr::imu(data) {
+            Err(e) => Err(format!("an undecodable Imu message: {e}")),
+            Ok(imu) => match imu.stamp.t_ns() {
+                None => Err(format!(
+                    "stamp {:?} is before the epoch: skipped",
+                    imu.stamp
+                )),
+                Some(t) => l
+                    .merge
+                    .imu(t, imu.angular_velocity, imu.linear_acceleration),
+            },
+        };
+        if let Err(note) = taken {
+            l.skipped(note);
         }
-        match source {
-            Source::Other => {}
-            Source::Samples { id, config } => {
-                kinds.0 = true;
-                let target = target_of(args, &mut sources, &id, &id)?;
-                let l = live
-                    .entry(target.clone())
-                    .or_insert_with(|| Live::new(target.clone(), topic.clone()));
-                if l.channel != Some(message.channel.id) {
-                    daemon.create(&target, &config)?;
-                    l.channel = Some(message.channel.id);
-                    l.report.creates += 1;
-                }
-                let n = match <pb::SampleBatch as prost::Message>::decode(&message.data[..]) {
-                    Ok(b) => b.len(),
-                    Err(e) => {
-                        l.report.skipped += 1;
-                        l.report.note(format!("an undecodable batch: {e}"));
-                        continue;
+        match l.merge.full_batch(batch) {
+            Some(samples) => send_ros(daemon, l, samples),
+            None => Ok(()),
+        }
+    }
+
+    /// A MagneticField message, into the stream of `imu_topic`.
+    fn mag(&mut self, imu_topic: &str, data: &[u8]) -> Result<(), ReplayError> {
+        let (_, l) = self.ros_stream(imu_topic)?;
+        let taken = match cdr::magnetic_field(data) {
+            Err(e) => Err(format!("an undecodable MagneticField message: {e}")),
+            Ok(m) => match m.stamp.t_ns() {
+                None => Err(format!("stamp {:?} is before the epoch: skipped", m.stamp)),
+                Some(t) => l.merge.mag(t, m.magnetic_field),
+            },
+        };
+        if let Err(note) = taken {
+            l.skipped(note);
+        }
+        Ok(())
+    }
+
+    /// Sends what waits, writes the report.
+    fn finish(mut self) -> Result<ReplayReport, ReplayError> {
+        for l in self.live.values_mut() {
+            let rest = l.merge.rest();
+            send_ros(&self.daemon, l, rest)?;
+            l.report.mag_samples = l.merge.mag_sent;
+            l.report.mag_dropped = l.merge.mag_dropped;
+        }
+        let args = self.args;
+        let mut report = self.report;
+        report.kind = match self.kinds {
+            (true, false) => "orientd",
+            (false, true) => "ros2",
+            (true, true) => "mixed",
+            (false, false) => {
+                return Err(ReplayError::File(format!(
+                    "{}: no orientd samples or sensor_msgs/msg/Imu messages{}",
+                    args.file.display(),
+                    if args.topics.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" on {}", args.topics.join(", "))
                     }
-                };
-                let answer = daemon.post(&target, pb::CONTENT_TYPE, message.data.to_vec())?;
-                l.answered(answer, n);
-            }
-            Source::Attitude { id } => {
-                let Some(target) = sources.get(&id) else {
-                    continue;
-                };
-                let Some(l) = live.get_mut(target) else {
-                    continue;
-                };
-                compare(l, &message.data);
-            }
-            Source::Imu => {
-                kinds.1 = true;
-                let target = target_of(args, &mut sources, &topic, &stream_id_for_topic(&topic))?;
-                let l = live
-                    .entry(target.clone())
-                    .or_insert_with(|| Live::new(target.clone(), topic.clone()));
-                if l.report.creates == 0 {
-                    daemon.create(&target, &ros_config)?;
-                    l.report.creates = 1;
-                }
-                let imu = match cdr::imu(&message.data) {
-                    Ok(m) => m,
-                    Err(e) => {
-                        l.report.skipped += 1;
-                        l.report.note(format!("an undecodable Imu message: {e}"));
-                        continue;
-                    }
-                };
-                let Some(t_ns) = imu.stamp.t_ns() else {
-                    l.report.skipped += 1;
-                    l.report.note(format!(
-                        "stamp {:?} is before the epoch: skipped",
-                        imu.stamp
-                    ));
-                    continue;
-                };
-                if let Some(last) = l.last_t_ns
-                    && t_ns <= last
-                {
-                    l.report.skipped += 1;
-                    let what = if t_ns == last { "repeats" } else { "is before" };
-                    l.report.note(format!(
-                        "stamp {t_ns} ns {what} the previous one ({last} ns): skipped"
-                    ));
-                    continue;
-                }
-                l.last_t_ns = Some(t_ns);
-                l.pending.push(SampleJson {
-                    t_ns,
-                    gyro: imu.angular_velocity,
-                    acc: Some(imu.linear_acceleration),
-                    mag: None,
-                });
-                if l.pending.len() >= args.batch {
-                    flush_ros(&daemon, l)?;
-                }
+                )));
             }
         }
-    }
-    for l in live.values_mut() {
-        flush_ros(&daemon, l)?;
-    }
-    report.kind = match kinds {
-        (true, false) => "orientd",
-        (false, true) => "ros2",
-        (true, true) => "mixed",
-        (false, false) => {
-            return Err(ReplayError::File(format!(
-                "{}: no orientd samples or sensor_msgs/msg/Imu messages{}",
-                args.file.display(),
-                if args.topics.is_empty() {
-                    String::new()
-                } else {
-                    format!(" on {}", args.topics.join(", "))
-                }
-            )));
+        .into();
+        report.passed = self.live.values().all(|l| {
+            l.report.rejected_batches == 0 && l.report.max_difference_rad <= args.tolerance_rad
+        });
+        report.streams = self.live.into_iter().map(|(k, l)| (k, l.report)).collect();
+        if let Some(path) = &args.json {
+            let text = serde_json::to_string_pretty(&report)
+                .map_err(|e| ReplayError::Report(e.to_string()))?;
+            std::fs::write(path, text).map_err(|e| {
+                ReplayError::Report(format!("cannot write {}: {e}", path.display()))
+            })?;
         }
+        Ok(report)
     }
-    .into();
-    report.passed = live.values().all(|l| {
-        l.report.rejected_batches == 0 && l.report.max_difference_rad <= args.tolerance_rad
-    });
-    report.streams = live.into_iter().map(|(k, l)| (k, l.report)).collect();
-    if let Some(path) = &args.json {
-        let text = serde_json::to_string_pretty(&report)
-            .map_err(|e| ReplayError::Report(e.to_string()))?;
-        std::fs::write(path, text)
-            .map_err(|e| ReplayError::Report(format!("cannot write {}: {e}", path.display())))?;
-    }
-    Ok(report)
 }
 
 /// The daemon stream that the recorded `source` (a recorded stream id or a
@@ -584,11 +760,11 @@ fn target_of(
     Ok(target)
 }
 
-fn flush_ros(daemon: &Daemon, l: &mut Live) -> Result<(), ReplayError> {
-    if l.pending.is_empty() {
+/// POSTs ROS samples (JSON) to the stream of `l`.
+fn send_ros(daemon: &Daemon, l: &mut Live, samples: Vec<SampleJson>) -> Result<(), ReplayError> {
+    if samples.is_empty() {
         return Ok(());
     }
-    let samples = std::mem::take(&mut l.pending);
     let n = samples.len();
     let body = serde_json::to_vec(&SamplesRequest { samples })
         .map_err(|e| ReplayError::Daemon(e.to_string()))?;
@@ -632,6 +808,35 @@ fn compare(l: &mut Live, doc: &[u8]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn args(file: PathBuf) -> ReplayArgs {
+        ReplayArgs {
+            file,
+            // Nothing listens there: these files fail before any request.
+            url: "http://127.0.0.1:9".into(),
+            token: None,
+            topics: Vec::new(),
+            stream: None,
+            pace: ReplayPace::Max,
+            batch: 100,
+            config: None,
+            tolerance_rad: 1e-9,
+            json: None,
+        }
+    }
+
+    #[test]
+    fn a_file_that_is_not_mcap_or_absent_is_a_file_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let csv = dir.path().join("x.mcap");
+        std::fs::write(&csv, "t_ns,gyr_x,gyr_y,gyr_z\n0,0,0,0\n").unwrap();
+        let e = run(&args(csv)).unwrap_err();
+        assert!(e.to_string().contains("is not an MCAP file"), "{e}");
+        assert_eq!(e.exit_code(), 2);
+        let e = run(&args(dir.path().join("absent.mcap"))).unwrap_err();
+        assert!(e.to_string().starts_with("cannot read "), "{e}");
+        assert_eq!(e.exit_code(), 2);
+    }
 
     #[test]
     fn topic_names_become_stream_ids() {
