@@ -367,12 +367,13 @@ pub enum ConfigError {
         detail: String,
     },
     /// The replay file could not be read or parsed.
-    #[error("--replay {path}: {detail}")]
+    #[error("--replay {path}: {error}")]
     Replay {
         /// The file.
         path: PathBuf,
         /// What is wrong.
-        detail: String,
+        #[source]
+        error: crate::motion::CsvError,
     },
 }
 
@@ -472,9 +473,9 @@ impl Args {
                 let Some(path) = &self.replay else {
                     return Err(invalid("--replay", "--motion replay needs --replay FILE"));
                 };
-                let r = Replay::load(path).map_err(|detail| ConfigError::Replay {
+                let r = Replay::load(path).map_err(|error| ConfigError::Replay {
                     path: path.clone(),
-                    detail,
+                    error,
                 })?;
                 Motion::Replay(std::sync::Arc::new(r))
             }

@@ -66,15 +66,53 @@ pub struct Replay {
     pub loop_gap_ns: u64,
 }
 
+/// Why a replay CSV cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CsvError {
+    /// The file cannot be opened or its header read.
+    #[error("{0}")]
+    Read(#[from] csv::Error),
+    /// Neither a BROAD nor an x-io header.
+    #[error(
+        "unknown CSV layout (header {header:?}): expected BROAD columns t_ns,gyr_x,gyr_y,gyr_z \
+         or x-io columns \"Time (s)\",\"Gyroscope X (deg/s)\",…"
+    )]
+    Layout {
+        /// The header found.
+        header: Vec<String>,
+    },
+    /// A row cannot be read.
+    #[error("row {row}: {source}")]
+    Row {
+        /// The row's line number (the header is line 1).
+        row: usize,
+        /// What the reader said.
+        source: csv::Error,
+    },
+    /// A field is not a number.
+    #[error("row {row}: {what}{value:?} is not a number")]
+    NotANumber {
+        /// The row's line number.
+        row: usize,
+        /// The field's name and a space, or nothing.
+        what: &'static str,
+        /// The field.
+        value: String,
+    },
+    /// Fewer than two rows could be used.
+    #[error("fewer than 2 usable samples")]
+    TooFew,
+}
+
 impl Replay {
     /// Loads a BROAD CSV (`t_ns`, `gyr_x..z` in rad/s) or the x-io recording
     /// (`Time (s)`, `Gyroscope X..Z (deg/s)`), recognised by their headers.
-    pub fn load(path: &Path) -> Result<Self, String> {
+    pub fn load(path: &Path) -> Result<Self, CsvError> {
         let mut rdr = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
-            .from_path(path)
-            .map_err(|e| e.to_string())?;
-        let headers = rdr.headers().map_err(|e| e.to_string())?.clone();
+            .from_path(path)?;
+        let headers = rdr.headers()?.clone();
         let col = |name: &str| headers.iter().position(|h| h.eq_ignore_ascii_case(name));
         enum Layout {
             Broad([usize; 4]),
@@ -92,21 +130,23 @@ impl Replay {
         ) {
             Layout::Xio([t, x, y, z])
         } else {
-            return Err(format!(
-                "unknown CSV layout (header {:?}): expected BROAD columns t_ns,gyr_x,gyr_y,gyr_z \
-                 or x-io columns \"Time (s)\",\"Gyroscope X (deg/s)\",…",
-                headers.iter().collect::<Vec<_>>()
-            ));
+            return Err(CsvError::Layout {
+                header: headers.iter().map(String::from).collect(),
+            });
         };
         let mut samples: Vec<Sample> = Vec::new();
         let mut dropped_rows = 0;
         let mut t_first: Option<u64> = None;
         for (line, rec) in rdr.records().enumerate() {
-            let rec = rec.map_err(|e| format!("row {}: {e}", line + 2))?;
-            let num = |i: usize| -> Result<f64, String> {
+            let row = line + 2;
+            let rec = rec.map_err(|source| CsvError::Row { row, source })?;
+            let num = |i: usize| -> Result<f64, CsvError> {
                 let s = rec.get(i).unwrap_or("");
-                s.parse::<f64>()
-                    .map_err(|_| format!("row {}: {s:?} is not a number", line + 2))
+                s.parse::<f64>().map_err(|_| CsvError::NotANumber {
+                    row,
+                    what: "",
+                    value: s.to_string(),
+                })
             };
             let (t_ns, rate) = match layout {
                 Layout::Broad([t, x, y, z]) => {
@@ -114,7 +154,11 @@ impl Replay {
                     let t = t
                         .parse::<u64>()
                         .or_else(|_| t.parse::<f64>().map(|v| v.round() as u64))
-                        .map_err(|_| format!("row {}: t_ns {t:?} is not a number", line + 2))?;
+                        .map_err(|_| CsvError::NotANumber {
+                            row,
+                            what: "t_ns ",
+                            value: t.to_string(),
+                        })?;
                     (t, [num(x)?, num(y)?, num(z)?])
                 }
                 Layout::Xio([t, x, y, z]) => {
@@ -143,7 +187,7 @@ impl Replay {
             samples.push((rel, rate));
         }
         if samples.len() < 2 {
-            return Err("fewer than 2 usable samples".into());
+            return Err(CsvError::TooFew);
         }
         let span = samples.last().map_or(0, |s| s.0);
         let loop_gap_ns = (span / (samples.len() as u64 - 1)).max(1);
