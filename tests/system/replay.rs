@@ -444,19 +444,9 @@ fn an_orientd_recording_replays_into_a_fresh_stream_with_the_same_attitudes() {
     );
     assert_eq!(s["attitudes_unmatched"], 0, "{rep}");
     assert_eq!(s["max_difference_rad"], 0.0, "{rep}");
-    // The replayed stream's config is the recorded one, except that its
-    // `initial_attitude` went through the PUT's normalisation a second time,
-    // which is not idempotent to the last bit (a few ulps; noted as an open
-    // point): that member is compared to 1e-15, everything else exactly.
-    let mut replayed_config =
-        get(&http, format!("{}/v1/streams/broad.02", b.base()))["config"].clone();
-    let mut recorded_config = recorded_config;
-    let q_rep = replayed_config["initial_attitude"].take();
-    let q_rec = recorded_config["initial_attitude"].take();
-    for k in 0..4 {
-        let (x, y) = (q_rep[k].as_f64().expect("q"), q_rec[k].as_f64().expect("q"));
-        assert!((x - y).abs() <= 1e-15, "initial_attitude[{k}]: {x} vs {y}");
-    }
+    // The replayed stream's config is the recorded one exactly, its
+    // `initial_attitude` included (`normalize` is idempotent to the bit).
+    let replayed_config = get(&http, format!("{}/v1/streams/broad.02", b.base()))["config"].clone();
     assert_eq!(replayed_config, recorded_config);
     assert_eq!(
         get(&http, format!("{}/v1/streams/broad.02/attitude", b.base())),

@@ -153,6 +153,11 @@ pub fn inverse(q: &Quat) -> Option<Quat> {
 /// `‖q‖²` would overflow, underflow or lose bits as a subnormal (components
 /// beyond about 1e±150), `q` is first divided by its largest |component|
 /// (a scaled norm, as LAPACK's `dnrm2` does), so the squares stay in `[0, 4]`.
+///
+/// Idempotent: a `q` that is already unit to rounding (`|‖q‖² − 1| ≤`
+/// [`UNIT_TOLERANCE_2`], i.e. `‖q‖` within 8 ε of 1) comes back bit for bit,
+/// and every result of `normalize` is such a `q`, so
+/// `normalize(normalize(q)) == normalize(q)` exactly.
 #[must_use]
 pub fn normalize(q: &Quat) -> Option<Quat> {
     // ‖q‖² within 2^±1000: a normal number, far from overflow, so the
@@ -160,6 +165,9 @@ pub fn normalize(q: &Quat) -> Option<Quat> {
     const SAFE_LO_2: f64 = f64::from_bits((1023 - 1000) << 52); // 2^-1000
     const SAFE_HI_2: f64 = f64::from_bits((1023 + 1000) << 52); // 2^1000
     let n2 = norm_squared(q);
+    if (n2 - 1.0).abs() <= UNIT_TOLERANCE_2 {
+        return Some(*q);
+    }
     if (SAFE_LO_2..=SAFE_HI_2).contains(&n2) {
         return Some(scale(1.0 / n2.sqrt(), q));
     }
@@ -171,6 +179,14 @@ pub fn normalize(q: &Quat) -> Option<Quat> {
     let s = Quaternion::from(q.coords / m);
     Some(scale(1.0 / norm(&s), &s))
 }
+
+/// How far a computed `‖q‖²` may be from 1 for `q` to count as unit to
+/// rounding in [`normalize`]: 16 ε (so `‖q‖` within 8 ε of 1). The results of
+/// `normalize` stay inside it with room to spare: with unit roundoff
+/// `u = ε/2`, the computed `1/‖q‖` is off by at most 3.5 u (4.5 u on the
+/// scaled path), each scaled component adds 1 u, so the true `‖r‖²` is within
+/// 11 u of 1 and its computed value (4 more roundings) within 15 u < 32 u.
+pub const UNIT_TOLERANCE_2: f64 = 16.0 * f64::EPSILON;
 
 /// The "dot product" quaternion of eq. 4.4: `(0, v1 · v2)` — a scalar
 /// quaternion of the vector parts' dot product (the scalar parts are ignored).

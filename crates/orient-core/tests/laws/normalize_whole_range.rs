@@ -2,6 +2,8 @@
 //! non-zero quaternion becomes unit to rounding, with its direction kept;
 //! zero and non-finite ones have none. Components are drawn from every bit
 //! pattern (so subnormals, 1e±308, ±0 all occur) and from mixes of scales.
+//! And it is idempotent: what is already unit to rounding (any result of
+//! `normalize`, also moved by an ulp per component) comes back bit for bit.
 
 use super::*;
 
@@ -97,6 +99,66 @@ proptest! {
         c[at] = bad;
         prop_assert!(normalize(&quat(c[0], c[1], c[2], c[3])).is_none());
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 4096, ..config() })]
+
+    #[test]
+    fn a_normalized_quaternion_comes_back_bit_for_bit(
+        x in any_finite(), y in any_finite(), z in any_finite(), w in any_finite()
+    ) {
+        if let Some(r) = normalize(&quat(x, y, z, w)) {
+            let again = normalize(&r);
+            prop_assert!(again.is_some());
+            prop_assert_eq!(bits(&again.unwrap()), bits(&r), "{:?}", r);
+        }
+    }
+
+    #[test]
+    fn a_unit_quaternion_of_any_scale_is_a_fixed_point_once_normalized(
+        u in unit_quat(), e in -1074i32..=1023
+    ) {
+        let q = scaled(&u, pow2(e));
+        if let Some(r) = normalize(&q) {
+            prop_assert_eq!(bits(&normalize(&r).unwrap()), bits(&r));
+        }
+    }
+
+    #[test]
+    fn an_ulp_away_from_a_unit_quaternion_is_still_unit(
+        u in unit_quat(), steps in proptest::array::uniform4(-1i64..=1)
+    ) {
+        // Each component moved by at most one ulp: still unit to rounding,
+        // so it comes back unchanged (not pulled back to `u`).
+        let c: Vec<f64> = (0..4).map(|k| ulp_step(u.coords[k], steps[k])).collect();
+        let q = quat(c[0], c[1], c[2], c[3]);
+        prop_assert_eq!(bits(&normalize(&q).unwrap()), bits(&q));
+    }
+}
+
+/// The components' bit patterns (so `-0.0` and `0.0` differ).
+fn bits(q: &Quat) -> [u64; 4] {
+    [q.coords.x, q.coords.y, q.coords.z, q.coords.w].map(f64::to_bits)
+}
+
+/// `x` moved by `k` ulps away from zero (`k > 0`) or towards it (`k < 0`).
+fn ulp_step(x: f64, k: i64) -> f64 {
+    if x == 0.0 {
+        return x;
+    }
+    f64::from_bits(x.to_bits().wrapping_add_signed(k))
+}
+
+/// The replayed `initial_attitude` of `tests/system/replay.rs`: the PUT
+/// normalises it, the replay PUTs the stored value, which must not move.
+#[test]
+fn the_replayed_initial_attitude_is_stored_as_it_was() {
+    let once = normalize(&quat(0.1, 0.2, 0.3, 0.9)).unwrap();
+    assert_eq!(bits(&normalize(&once).unwrap()), bits(&once));
+    // And the direction was really normalised the first time.
+    assert!((once.coords.norm() - 1.0).abs() <= 2.0 * f64::EPSILON);
+    assert_ne!(bits(&once), bits(&quat(0.1, 0.2, 0.3, 0.9)));
 }
 
 /// `2^e` exactly, for every exponent an f64 has (subnormals included).
