@@ -66,7 +66,10 @@ paths:
     get:
       tags: [operations]
       operationId: readyz
-      summary: Readiness (always open); 503 once shutdown has begun.
+      summary: Readiness (always open); 503 once shutdown has begun, or while state is not reaching the disk.
+      description: |
+        503 also while the last write of state failed (disk full, read-only,
+        I/O error) until a write succeeds again; the detail says why.
       security: []
       responses:
         "200":
@@ -91,6 +94,9 @@ paths:
             `orientd_samples_rejected_total{transport,reason}`,
             `orientd_batches_accepted_total`, `orientd_batch_latency_seconds`,
             `orientd_streams`, `orientd_ws_clients`,
+            `orientd_history_bytes` and `orientd_history_budget_bytes` (kept
+            history and its budget, `--max-history-mb`),
+            `orientd_persist_errors_total` (failed writes of state),
             `orientd_http_responses_total{status}` and, with shared memory on,
             `orientd_shm_attitudes_multiplexed_total` (all-streams service),
             `orientd_shm_attitudes_published_total` (per-stream services),
@@ -650,7 +656,11 @@ components:
         application/problem+json:
           schema: { $ref: "#/components/schemas/Problem" }
     Full:
-      description: The daemon already holds its maximum number of streams.
+      description: |
+        The daemon already holds its maximum number of streams
+        (`--max-streams`), or the streams' kept history fills the global
+        history budget (`--max-history-mb`; the budget is in the detail).
+        A replace (PUT of an existing id) is never refused for either.
       content:
         application/problem+json:
           schema: { $ref: "#/components/schemas/Problem" }
@@ -720,6 +730,19 @@ components:
       minItems: 3
       maxItems: 3
       items: { type: number, minimum: -1.0e7, maximum: 1.0e7 }
+    GyroBias:
+      description: rad/s, each component within ±10 (a larger bias is a unit mistake).
+      type: array
+      minItems: 3
+      maxItems: 3
+      items: { type: number, minimum: -10, maximum: 10 }
+    NonZeroQuaternion:
+      description: "`[x, y, z, w]`, any scale but not all zero (422)."
+      type: array
+      minItems: 4
+      maxItems: 4
+      items: { type: number }
+      not: { items: { const: 0 } }
     BoundedVelocity:
       description: m/s; the bound keeps every fictitious force a finite number.
       type: array
@@ -732,8 +755,8 @@ components:
       additionalProperties: false
       properties:
         initial_attitude:
-          description: Normalised; a zero or non-finite one is 422 (default `[0, 0, 0, 1]`).
-          oneOf: [{ $ref: "#/components/schemas/Quaternion" }, { type: "null" }]
+          description: Normalised (any finite non-zero one; an already unit one is kept bit for bit); a zero one is 422 (default `[0, 0, 0, 1]`).
+          oneOf: [{ $ref: "#/components/schemas/NonZeroQuaternion" }, { type: "null" }]
         gyro_frame:
           oneOf: [{ $ref: "#/components/schemas/GyroFrame" }, { type: "null" }]
         integrator:
@@ -749,7 +772,11 @@ components:
           exclusiveMinimum: 0
           maximum: 86400
         history_s:
-          description: s, ≥ 0 and ≤ 3600 (default 10; 422 beyond); how far back time queries reach.
+          description: |
+            s, ≥ 0 and ≤ 3600 (default 10; 422 beyond); how far back time
+            queries reach. The daemon's global history budget
+            (`--max-history-mb`, 64 B a sample) comes first: a stream whose
+            history the budget cannot grow keeps fewer samples (its oldest go).
           type: [number, "null"]
           minimum: 0
           maximum: 3600
@@ -759,7 +786,7 @@ components:
           oneOf: [{ $ref: "#/components/schemas/Estimator" }, { type: "null" }]
         gyro_bias:
           description: rad/s, subtracted from every rate; the start value when estimated (default zero; each component within ±10 rad/s, else 422).
-          oneOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
+          oneOf: [{ $ref: "#/components/schemas/GyroBias" }, { type: "null" }]
         estimate_bias:
           description: Whether the bias is estimated (default false for `gyro`, true for `imu` and `marg`).
           type: [boolean, "null"]

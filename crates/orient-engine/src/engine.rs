@@ -3,6 +3,7 @@
 
 use crate::config::{RawBody, RawStreamConfig, StreamConfig};
 use crate::error::{CreateError, HistoryError, IngestError, NotFound};
+use crate::history::{HISTORY_ENTRY_BYTES, History, HistoryBudget};
 use crate::id::{StreamId, shm_key_for};
 use crate::sink::{Sink, Update};
 use crate::stream::{
@@ -25,6 +26,11 @@ pub struct EngineConfig {
     pub max_batch: usize,
     /// Number of registry shards (rounded up to a power of two).
     pub shards: usize,
+    /// The global budget for kept history, bytes ([`HISTORY_ENTRY_BYTES`]
+    /// an entry; `usize::MAX`: none). A create that would take it past the
+    /// budget is refused ([`CreateError::HistoryBudget`]); a stream whose
+    /// ring the budget cannot grow drops its own oldest entries.
+    pub max_history_bytes: usize,
 }
 
 impl Default for EngineConfig {
@@ -33,6 +39,7 @@ impl Default for EngineConfig {
             max_streams: 1_000_000,
             max_batch: 100_000,
             shards: 64,
+            max_history_bytes: usize::MAX,
         }
     }
 }
@@ -78,6 +85,8 @@ pub struct Engine {
     /// Numbers every change notified to the sinks (taken under the stream's
     /// lock, so one stream's numbers grow in the order its changes happened).
     next_change: AtomicU64,
+    /// What every stream's history ring is charged to.
+    history_budget: Arc<HistoryBudget>,
 }
 
 impl std::fmt::Debug for Engine {
@@ -109,7 +118,27 @@ impl Engine {
             admin: Mutex::new(0),
             next_epoch: AtomicU64::new(1),
             next_change: AtomicU64::new(1),
+            history_budget: Arc::new(HistoryBudget::new(
+                config.max_history_bytes / HISTORY_ENTRY_BYTES,
+            )),
         }
+    }
+
+    /// Bytes of history all streams' rings are charged for now (their
+    /// allocated capacity, [`HISTORY_ENTRY_BYTES`] an entry).
+    #[must_use]
+    pub fn history_bytes(&self) -> usize {
+        self.history_budget
+            .used()
+            .saturating_mul(HISTORY_ENTRY_BYTES)
+    }
+
+    /// The history budget in bytes (a whole number of entries).
+    #[must_use]
+    pub fn history_budget_bytes(&self) -> usize {
+        self.history_budget
+            .limit()
+            .saturating_mul(HISTORY_ENTRY_BYTES)
     }
 
     /// A fresh epoch, never handed out before by this engine nor held by a
@@ -160,7 +189,8 @@ impl Engine {
         if let Ok(cell) = self.cell(id.as_str()) {
             let mut s = cell.stream.lock();
             let key = s.shm_key;
-            *s = Stream::new(id.arc().clone(), key, self.new_epoch(), config);
+            let history = s.history.take_fresh();
+            *s = Stream::new(id.arc().clone(), key, self.new_epoch(), config, history);
             cell.dirty.store(true, Ordering::Release);
             let view = s.view();
             let att = s.attitude();
@@ -183,7 +213,16 @@ impl Engine {
                 other: other.stream.lock().id.to_string(),
             });
         }
-        let stream = Stream::new(id.arc().clone(), key, self.new_epoch(), config);
+        // The new stream's first history entry (so its newest sample can
+        // always be queried): refused when the budget has no room for it.
+        if !self.history_budget.take_exact(1) {
+            return Err(CreateError::HistoryBudget {
+                budget_bytes: self.history_budget_bytes(),
+                used_bytes: self.history_bytes(),
+            });
+        }
+        let history = History::new(self.history_budget.clone(), 1);
+        let stream = Stream::new(id.arc().clone(), key, self.new_epoch(), config, history);
         let view = stream.view();
         self.insert(stream, &mut count);
         drop(count);
@@ -214,7 +253,7 @@ impl Engine {
         let mut count = self.admin.lock();
         self.next_epoch
             .fetch_max(snap.epoch.saturating_add(1), Ordering::Relaxed);
-        let stream = Stream::restore(snap);
+        let stream = Stream::restore(snap, self.history_budget.clone());
         if let Ok(old) = self.cell(&stream.id) {
             self.by_key.write().remove(&old.stream.lock().shm_key);
         }

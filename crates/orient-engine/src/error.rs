@@ -54,6 +54,19 @@ pub enum CreateError {
         /// The configured limit.
         max: usize,
     },
+    /// The streams' kept history already fills the global budget
+    /// (`--max-history-mb`): a new stream could not keep even one entry.
+    #[error(
+        "the history budget of {} MiB ({budget_bytes} bytes) is used up ({used_bytes} bytes kept): \
+         delete streams or raise --max-history-mb",
+        budget_bytes >> 20
+    )]
+    HistoryBudget {
+        /// The budget, bytes.
+        budget_bytes: usize,
+        /// What the streams' history holds now, bytes.
+        used_bytes: usize,
+    },
     /// Another live stream has the shared-memory key this id hashes to
     /// (FNV-1a 64 of the id: collisions can be made on purpose). Keys are
     /// never reassigned, so the new id is refused while the other lives.

@@ -27,7 +27,7 @@ pub use engine::{Engine, EngineConfig, HISTORY_PAGE_LIMIT, PutOutcome};
 pub use error::{
     ConfigError, CreateError, HistoryError, IngestError, NotFound, PatchError, RejectReason,
 };
-pub use history::HistoryEntry;
+pub use history::{HISTORY_ENTRY_BYTES, HistoryEntry};
 pub use id::{StreamId, is_id_char, shm_key_for};
 pub use orient_core::{
     EstimateView, EstimatorKind, EstimatorState, GyroFrame, Integrator, RateSample,

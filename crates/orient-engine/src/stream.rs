@@ -3,7 +3,7 @@
 
 use crate::config::{Body, StreamConfig};
 use crate::error::{HistoryError, IngestError, RejectReason};
-use crate::history::{History, HistoryEntry};
+use crate::history::{History, HistoryBudget, HistoryEntry};
 use orient_core::quat::{Quat, Vec3};
 use orient_core::rotation::rotate;
 use orient_core::{
@@ -177,7 +177,7 @@ pub struct StreamSnapshot {
     pub history: Vec<HistoryEntry>,
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug)]
 pub(crate) struct Stream {
     pub id: Arc<str>,
     pub shm_key: u64,
@@ -190,7 +190,14 @@ pub(crate) struct Stream {
 }
 
 impl Stream {
-    pub fn new(id: Arc<str>, shm_key: u64, epoch: u64, config: StreamConfig) -> Self {
+    /// A new stream; `history` is empty, with its budget charge taken.
+    pub fn new(
+        id: Arc<str>,
+        shm_key: u64,
+        epoch: u64,
+        config: StreamConfig,
+        history: History,
+    ) -> Self {
         Self {
             id,
             shm_key,
@@ -198,11 +205,11 @@ impl Stream {
             config,
             est: Estimator::new(config.estimator_config()),
             counters: Counters::default(),
-            history: History::default(),
+            history,
         }
     }
 
-    pub fn restore(s: StreamSnapshot) -> Self {
+    pub fn restore(s: StreamSnapshot, budget: Arc<HistoryBudget>) -> Self {
         Self {
             id: Arc::from(s.id.as_str()),
             shm_key: s.shm_key,
@@ -210,7 +217,7 @@ impl Stream {
             config: s.config,
             est: Estimator::restore(s.config.estimator_config(), &s.estimator),
             counters: s.counters,
-            history: History::from_entries(s.history),
+            history: History::from_entries(s.history, budget),
         }
     }
 

@@ -5,7 +5,7 @@
 use crate::codec::{self, DecodeError, HistoryRow};
 use crate::error::{StoreError, db as db_err};
 use orient_engine::{Engine, StreamId, StreamSnapshot};
-use parking_lot::Mutex;
+use parking_lot::{Mutex, RwLock};
 use redb::{
     Database, Durability, ReadableDatabase, ReadableTable, StorageError, Table, TableDefinition,
 };
@@ -73,7 +73,13 @@ pub struct Loaded {
 /// All methods block on disk I/O: call them from a dedicated thread or
 /// `spawn_blocking`, never on an async executor's worker.
 pub struct Store {
-    db: Database,
+    /// `None` only between closing the database after a failed write and
+    /// opening it again (see [`Store::write`]).
+    db: RwLock<Option<Database>>,
+    /// Set when a write failed in redb: redb then fails every later operation
+    /// (it latches an I/O error), so the next write closes and reopens the
+    /// database first, which recovers the last commit.
+    reopen: std::sync::atomic::AtomicBool,
     path: PathBuf,
     /// Held for the whole of a drain-and-write cycle, so cycles never overlap
     /// (the group-commit guarantee depends on it; see the crate docs). Holds the
@@ -95,6 +101,20 @@ impl std::fmt::Debug for Store {
             .field("path", &self.path)
             .finish_non_exhaustive()
     }
+}
+
+/// Opens (or creates) the database file.
+fn open_db(path: &Path) -> Result<Database, StoreError> {
+    Database::create(path).map_err(|source| StoreError::Open {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// The error while the database is closed (between a failed write and a
+/// successful reopen).
+fn closed() -> StoreError {
+    StoreError::Database(redb::Error::DatabaseClosed)
 }
 
 /// What the last commit left on disk for one stream.
@@ -259,10 +279,7 @@ impl Store {
             source,
         })?;
         let path = dir.join(DB_FILE);
-        let db = Database::create(&path).map_err(|source| StoreError::Open {
-            path: path.clone(),
-            source,
-        })?;
+        let db = open_db(&path)?;
         let mut txn = db.begin_write().map_err(db_err)?;
         txn.set_durability(Durability::Immediate).map_err(db_err)?;
         {
@@ -285,7 +302,8 @@ impl Store {
         }
         txn.commit().map_err(db_err)?;
         Ok(Store {
-            db,
+            db: RwLock::new(Some(db)),
+            reopen: std::sync::atomic::AtomicBool::new(false),
             path,
             drain: Mutex::new(Vec::new()),
             on_disk: Mutex::new(HashMap::new()),
@@ -343,7 +361,12 @@ impl Store {
         mut f: impl FnMut(&str, Result<StreamSnapshot, DecodeError>) -> Result<(), StoreError>,
     ) -> Result<(), StoreError> {
         let mut on_disk = self.on_disk.lock();
-        let txn = self.db.begin_read().map_err(db_err)?;
+        let db = self.db.read();
+        let txn = db
+            .as_ref()
+            .ok_or_else(closed)?
+            .begin_read()
+            .map_err(db_err)?;
         let streams = txn.open_table(STREAMS).map_err(db_err)?;
         let history = txn.open_table(HISTORY).map_err(db_err)?;
         let mut rows = history.iter().map_err(db_err)?.peekable();
@@ -427,9 +450,14 @@ impl Store {
             });
         }
         let mut on_disk = self.on_disk.lock();
+        self.reopen_after_failure()?;
         // What this write leaves on disk, per id (`None`: nothing).
         let mut after: HashMap<&str, Option<OnDisk>> = HashMap::new();
         let r = self.write_txn(snapshots, deleted, &on_disk, &mut after);
+        if let Err(StoreError::Database(_)) = &r {
+            self.reopen
+                .store(true, std::sync::atomic::Ordering::Release);
+        }
         match &r {
             Ok(_) => {
                 for (id, d) in after {
@@ -450,6 +478,31 @@ impl Store {
         r
     }
 
+    /// After a failed write: closes the database and opens it again (redb
+    /// recovers its last commit), so that writing resumes once the disk
+    /// allows it. Call with `on_disk` locked (no write in flight). If opening
+    /// fails (the disk still refuses), the database stays closed and the next
+    /// write tries again.
+    fn reopen_after_failure(&self) -> Result<(), StoreError> {
+        use std::sync::atomic::Ordering::{AcqRel, Release};
+        if !self.reopen.swap(false, AcqRel) {
+            return Ok(());
+        }
+        let mut db = self.db.write();
+        // The file lock is released only when the old handle is dropped.
+        *db = None;
+        match open_db(&self.path) {
+            Ok(d) => {
+                *db = Some(d);
+                Ok(())
+            }
+            Err(e) => {
+                self.reopen.store(true, Release);
+                Err(e)
+            }
+        }
+    }
+
     fn write_txn<'a>(
         &self,
         snapshots: &'a [StreamSnapshot],
@@ -458,7 +511,12 @@ impl Store {
         after: &mut HashMap<&'a str, Option<OnDisk>>,
     ) -> Result<WriteReport, StoreError> {
         let start = Instant::now();
-        let mut txn = self.db.begin_write().map_err(db_err)?;
+        let db = self.db.read();
+        let mut txn = db
+            .as_ref()
+            .ok_or_else(closed)?
+            .begin_write()
+            .map_err(db_err)?;
         txn.set_durability(Durability::Immediate).map_err(db_err)?;
         let mut bytes = 0u64;
         {

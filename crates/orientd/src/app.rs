@@ -121,11 +121,13 @@ impl App {
         let engine = Arc::new(Engine::new(
             EngineConfig {
                 max_streams: config.max_streams,
+                max_history_bytes: config.max_history_bytes,
                 ..EngineConfig::default()
             },
             sinks,
         ));
         let persist = Persistence::open(&config, engine.clone(), metrics.clone())?;
+        log_history_budget(&engine, config.max_history_bytes);
         if let Some(r) = &recorder {
             r.start(&engine)?;
         }
@@ -252,5 +254,22 @@ impl App {
         state.persist.shutdown()?;
         tracing::info!("state flushed; bye");
         Ok(())
+    }
+}
+
+/// Says at INFO what the history budget is (and at WARN when the restored
+/// history already fills it: new streams are then refused).
+fn log_history_budget(engine: &Engine, budget: usize) {
+    let (used, mib) = (engine.history_bytes(), budget >> 20);
+    if used >= engine.history_budget_bytes() {
+        tracing::warn!(
+            used_bytes = used,
+            "history budget {mib} MiB full after restore"
+        );
+    } else {
+        tracing::info!(
+            used_bytes = used,
+            "history budget {mib} MiB (--max-history-mb)"
+        );
     }
 }

@@ -82,6 +82,12 @@ pub struct RawConfig {
     /// Most streams held at once (default 1000000).
     #[arg(long, value_name = "N")]
     pub max_streams: Option<usize>,
+    /// Global budget for all streams' kept history, MiB (default: a quarter
+    /// of the memory the process may use: RAM or its cgroup's limit). A new
+    /// stream is refused (507) while the history fills it; a stream whose
+    /// history the budget cannot grow keeps less (its oldest samples go).
+    #[arg(long, value_name = "MIB")]
+    pub max_history_mb: Option<u64>,
     /// iceoryx2 service-name prefix (default "orientd"), so that several
     /// daemons (or tests) on one host do not share services.
     #[arg(long, value_name = "PREFIX")]
@@ -150,6 +156,8 @@ pub struct Config {
     pub request_timeout: Duration,
     /// Most streams.
     pub max_streams: usize,
+    /// The global budget for kept history, bytes.
+    pub max_history_bytes: usize,
     /// Log filter.
     pub log: String,
     /// The Foxglove live server, if on.
@@ -180,6 +188,7 @@ impl RawConfig {
             max_body_bytes: self.max_body_bytes.or(file.max_body_bytes),
             request_timeout_ms: self.request_timeout_ms.or(file.request_timeout_ms),
             max_streams: self.max_streams.or(file.max_streams),
+            max_history_mb: self.max_history_mb.or(file.max_history_mb),
             shm_prefix: self.shm_prefix.or(file.shm_prefix),
             shm_iox_root: self.shm_iox_root.or(file.shm_iox_root),
             shm_iox_prefix: self.shm_iox_prefix.or(file.shm_iox_prefix),
@@ -258,6 +267,11 @@ impl RawConfig {
                  {addr}: use a loopback address, or --insecure to accept the risk"
             );
         }
+        let max_history_bytes = match raw.max_history_mb {
+            None => default_history_budget(),
+            Some(mb) if (1..=MAX_HISTORY_MB).contains(&mb) => (mb << 20) as usize,
+            Some(_) => bail!("--max-history-mb must be between 1 and {MAX_HISTORY_MB}"),
+        };
         let record_max_mb = raw.record_max_mb.unwrap_or(256);
         if !(1..=1 << 20).contains(&record_max_mb) {
             bail!("--record-max-mb must be between 1 and 1048576");
@@ -292,9 +306,34 @@ impl RawConfig {
                 .max_streams
                 .unwrap_or(EngineConfig::default().max_streams)
                 .max(1),
+            max_history_bytes,
             log: raw.log.unwrap_or_else(|| "info".to_string()),
         })
     }
+}
+
+/// The largest `--max-history-mb` (16 TiB; it must fit a byte count).
+const MAX_HISTORY_MB: u64 = 1 << 24;
+
+/// The default history budget: a quarter of what the process may use, the
+/// smaller of the RAM (`MemTotal` in `/proc/meminfo`) and its cgroup v2
+/// limit (`/sys/fs/cgroup/memory.max`); 1 GiB when neither can be read.
+fn default_history_budget() -> usize {
+    let ram = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| {
+        let kib = t.lines().find_map(|l| l.strip_prefix("MemTotal:"))?;
+        kib.trim().trim_end_matches("kB").trim().parse::<u64>().ok()
+    });
+    let cgroup = std::fs::read_to_string("/sys/fs/cgroup/memory.max")
+        .ok()
+        .and_then(|t| t.trim().parse::<u64>().ok());
+    let bytes = match (ram.map(|k| k.saturating_mul(1024)), cgroup) {
+        (Some(r), Some(c)) => r.min(c),
+        (Some(x), None) | (None, Some(x)) => x,
+        (None, None) => 4 << 30,
+    };
+    usize::try_from(bytes / 4)
+        .unwrap_or(usize::MAX)
+        .max(1 << 20)
 }
 
 /// 1 to `max` characters of `[A-Za-z0-9._-]` (names that iceoryx2 and the
@@ -322,6 +361,7 @@ impl Config {
             max_body_bytes: orient_wire::DEFAULT_MAX_BODY_BYTES,
             request_timeout: Duration::from_secs(30),
             max_streams: EngineConfig::default().max_streams,
+            max_history_bytes: 1 << 30,
             log: "warn".into(),
             foxglove: None,
             record: None,

@@ -275,20 +275,33 @@ fn samples_from_pb(b: &pb::SampleBatch) -> Result<Vec<Sample>, ApiError> {
     Ok(crate::convert::samples(v))
 }
 
+/// A byte count as a gauge's value (saturating).
+fn gauge(bytes: usize) -> i64 {
+    i64::try_from(bytes).unwrap_or(i64::MAX)
+}
+
 async fn healthz() -> &'static str {
     "ok\n"
 }
 
 async fn readyz(State(st): State<Arc<AppState>>) -> Result<&'static str, ApiError> {
-    if st.is_ready() {
-        Ok("ready\n")
-    } else {
-        Err(ApiError::Unavailable("shutting down".into()))
+    if !st.is_ready() {
+        return Err(ApiError::Unavailable("shutting down".into()));
+    }
+    match st.persist.write_failure() {
+        None => Ok("ready\n"),
+        Some(why) => Err(ApiError::Unavailable(format!(
+            "serving from memory, state is not reaching the disk: {why}"
+        ))),
     }
 }
 
 async fn metrics(State(st): State<Arc<AppState>>) -> Response {
     st.metrics.streams.set(st.engine.len() as i64);
+    let m = &st.metrics;
+    m.history_bytes.set(gauge(st.engine.history_bytes()));
+    m.history_budget_bytes
+        .set(gauge(st.engine.history_budget_bytes()));
     (
         [(
             header::CONTENT_TYPE,

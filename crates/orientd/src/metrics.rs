@@ -47,6 +47,10 @@ pub struct Metrics {
     pub streams: Gauge,
     /// Connected WebSocket clients.
     pub ws_clients: Gauge,
+    /// Bytes of history the streams' rings are charged for (`--max-history-mb`).
+    pub history_bytes: Gauge,
+    /// The history budget, bytes.
+    pub history_budget_bytes: Gauge,
     /// Duration of one snapshot write (all dirty streams), s.
     pub snapshot_duration: Histogram,
     /// Streams written by snapshots.
@@ -162,6 +166,8 @@ impl Metrics {
         let batch_latency = Histogram::new(exponential_buckets(1e-5, 2.0, 20));
         let streams = Gauge::default();
         let ws_clients = Gauge::default();
+        let history_bytes = Gauge::default();
+        let history_budget_bytes = Gauge::default();
         let snapshot_duration = Histogram::new(exponential_buckets(1e-4, 2.0, 18));
         let snapshot_streams = Counter::default();
         let commit_duration = Histogram::new(exponential_buckets(1e-4, 2.0, 18));
@@ -186,6 +192,16 @@ impl Metrics {
             ws_clients.clone(),
         );
         registry.register(
+            "history_bytes",
+            "Bytes of kept history (allocated ring capacity, 64 B an entry)",
+            history_bytes.clone(),
+        );
+        registry.register(
+            "history_budget_bytes",
+            "The global budget for kept history (--max-history-mb)",
+            history_budget_bytes.clone(),
+        );
+        registry.register(
             "snapshot_duration_seconds",
             "Duration of one snapshot write",
             snapshot_duration.clone(),
@@ -202,7 +218,7 @@ impl Metrics {
         );
         registry.register(
             "persist_errors",
-            "Persistence failures",
+            "Failed writes of state (disk full, read-only, I/O error)",
             persist_errors.clone(),
         );
         registry.register(
@@ -251,6 +267,8 @@ impl Metrics {
             batch_latency,
             streams,
             ws_clients,
+            history_bytes,
+            history_budget_bytes,
             snapshot_duration,
             snapshot_streams,
             commit_duration,

@@ -10,6 +10,14 @@
 //!   `GroupCommitter`): concurrent requests share one transaction and fsync.
 //!
 //! In `snapshot` and `sync` a clean shutdown writes everything still dirty.
+//!
+//! When a write fails (disk full, read-only, I/O error) the daemon serves on
+//! from memory: the changed streams stay dirty, `orientd_persist_errors`
+//! counts the failed writes, [`Persistence::write_failure`] (and so
+//! `/readyz`) reports the failure until a write succeeds again, and the
+//! store reopens its database before the next attempt (orient-store), so
+//! writing resumes by itself once the disk allows it. In `sync` mode each
+//! request whose change could not be made durable is answered 503.
 
 use crate::config::{Config, Durability};
 use crate::error::ApiError;
@@ -40,22 +48,54 @@ enum Inner {
 /// The durability driver of one daemon.
 pub struct Persistence {
     inner: Inner,
+    health: Arc<Health>,
 }
 
-fn record(
-    metrics: &Metrics,
-    r: Result<&orient_store::FlushReport, &orient_store::StoreError>,
-    h: &prometheus_client::metrics::histogram::Histogram,
-) {
-    match r {
-        Ok(rep) if rep.written.streams + rep.written.deleted > 0 => {
-            h.observe((rep.drain + rep.written.encode + rep.written.commit).as_secs_f64());
-            metrics.snapshot_streams.inc_by(rep.written.streams as u64);
-        }
-        Ok(_) => {}
-        Err(e) => {
-            metrics.persist_errors.inc();
-            tracing::error!(error = %e, "writing state failed; will retry");
+/// Whether the last write failed, and why (`None`: it succeeded, or none ran).
+#[derive(Default)]
+struct Health {
+    failure: Mutex<Option<Failure>>,
+}
+
+struct Failure {
+    error: String,
+    /// Failed writes since the last success.
+    count: u64,
+}
+
+impl Health {
+    /// Counts one write's outcome: a failure is logged when writing starts
+    /// failing (and every 100th time after), the recovery once.
+    fn record(
+        &self,
+        metrics: &Metrics,
+        r: Result<&orient_store::FlushReport, &orient_store::StoreError>,
+        h: &prometheus_client::metrics::histogram::Histogram,
+    ) {
+        let mut failure = self.failure.lock();
+        match r {
+            Ok(rep) => {
+                if rep.written.streams + rep.written.deleted > 0 {
+                    let t = rep.drain + rep.written.encode + rep.written.commit;
+                    h.observe(t.as_secs_f64());
+                    metrics.snapshot_streams.inc_by(rep.written.streams as u64);
+                }
+                if let Some(f) = failure.take() {
+                    tracing::info!(failed_writes = f.count, "writing state resumed");
+                }
+            }
+            Err(e) => {
+                metrics.persist_errors.inc();
+                let f = failure.get_or_insert(Failure {
+                    error: String::new(),
+                    count: 0,
+                });
+                f.error = e.to_string();
+                f.count += 1;
+                if f.count % 100 == 1 {
+                    tracing::error!(error = %e, failed_writes = f.count, "writing state failed; serving from memory, will retry");
+                }
+            }
         }
     }
 }
@@ -69,8 +109,9 @@ impl Persistence {
         metrics: Arc<Metrics>,
     ) -> anyhow::Result<Self> {
         if config.durability == Durability::None {
-            return Ok(Self { inner: Inner::None });
+            return Ok(Self::none());
         }
+        let health = Arc::new(Health::default());
         let store = Arc::new(Store::open(&config.data_dir).with_context(|| {
             format!("opening the state store in {}", config.data_dir.display())
         })?);
@@ -86,7 +127,7 @@ impl Persistence {
                 let thread = spawn_snapshot_loop(
                     flusher.clone(),
                     engine.clone(),
-                    metrics,
+                    (metrics, health.clone()),
                     config.snapshot_interval,
                     stop.clone(),
                 )?;
@@ -98,19 +139,39 @@ impl Persistence {
                 })
             }
             Durability::Sync => {
-                let m = metrics.clone();
+                let (m, hl) = (metrics.clone(), health.clone());
                 let committer = GroupCommitter::spawn_with_observer(
                     store,
                     engine,
                     Box::new(move |round: &orient_store::RoundReport<'_>| {
-                        record(&m, round.outcome, &m.commit_duration);
+                        hl.record(&m, round.outcome, &m.commit_duration);
                     }),
                 )
                 .context("starting the group committer")?;
                 Inner::Sync(RwLock::new(Some(committer)))
             }
         };
-        Ok(Self { inner })
+        Ok(Self { inner, health })
+    }
+
+    /// Memory only (`--durability none`).
+    fn none() -> Self {
+        Self {
+            inner: Inner::None,
+            health: Arc::default(),
+        }
+    }
+
+    /// Why the last write of state failed, with how many failed in a row;
+    /// `None` once one succeeds (and in `none` mode).
+    #[must_use]
+    pub fn write_failure(&self) -> Option<String> {
+        self.health.failure.lock().as_ref().map(|f| {
+            format!(
+                "{} failed writes of state in a row, the last: {}",
+                f.count, f.error
+            )
+        })
     }
 
     /// Called after a request changed (or deleted) streams; in `sync` mode
@@ -168,7 +229,7 @@ impl Persistence {
 fn spawn_snapshot_loop(
     flusher: Flusher,
     engine: Arc<Engine>,
-    metrics: Arc<Metrics>,
+    (metrics, health): (Arc<Metrics>, Arc<Health>),
     interval: Duration,
     stop: Arc<(Mutex<bool>, Condvar)>,
 ) -> anyhow::Result<JoinHandle<()>> {
@@ -186,7 +247,7 @@ fn spawn_snapshot_loop(
                     }
                 }
                 let r = flusher.flush(&engine);
-                record(&metrics, r.as_ref(), &metrics.snapshot_duration);
+                health.record(&metrics, r.as_ref(), &metrics.snapshot_duration);
             }
         })
         .context("starting the snapshot thread")

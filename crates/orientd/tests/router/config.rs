@@ -181,3 +181,34 @@ fn foxglove_and_recording_are_read_from_the_toml_file() {
     assert_eq!(r.dir, PathBuf::from("/tmp/rec"));
     assert_eq!(r.max_file_bytes, 3 << 20);
 }
+
+#[test]
+fn the_history_budget_defaults_to_a_quarter_of_the_memory_and_is_validated() {
+    // The default: a quarter of MemTotal (or of the cgroup's limit, if lower).
+    let meminfo = std::fs::read_to_string("/proc/meminfo").unwrap();
+    let kib: usize = meminfo
+        .lines()
+        .find_map(|l| l.strip_prefix("MemTotal:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap();
+    let mut limit = kib * 1024;
+    if let Some(c) = std::fs::read_to_string("/sys/fs/cgroup/memory.max")
+        .ok()
+        .and_then(|t| t.trim().parse::<usize>().ok())
+    {
+        limit = limit.min(c);
+    }
+    assert_eq!(parse(&[]).unwrap().max_history_bytes, limit / 4);
+    let c = parse(&["--max-history-mb", "3"]).unwrap();
+    assert_eq!(c.max_history_bytes, 3 << 20);
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("o.toml");
+    std::fs::write(&file, "max_history_mb = 5\n").unwrap();
+    let c = parse(&["--config", file.to_str().unwrap()]).unwrap();
+    assert_eq!(c.max_history_bytes, 5 << 20);
+    let c = parse(&["--config", file.to_str().unwrap(), "--max-history-mb", "7"]).unwrap();
+    assert_eq!(c.max_history_bytes, 7 << 20, "the flag wins");
+    for bad in ["0", "16777217", "-1", "1.5"] {
+        assert!(parse(&["--max-history-mb", bad]).is_err(), "{bad}");
+    }
+}

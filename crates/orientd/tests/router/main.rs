@@ -19,6 +19,7 @@ mod dashboard;
 mod estimation;
 mod forces;
 mod hardening;
+mod history_budget;
 mod http_fuzz;
 mod metrics;
 mod multi;

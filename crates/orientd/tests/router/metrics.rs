@@ -3,7 +3,7 @@
 use crate::common::*;
 use serde_json::json;
 
-fn metric(text: &str, name_and_labels: &str) -> Option<f64> {
+pub(crate) fn metric(text: &str, name_and_labels: &str) -> Option<f64> {
     text.lines()
         .find_map(|l| l.strip_prefix(name_and_labels)?.strip_prefix(' '))
         .and_then(|v| v.split_whitespace().next()?.parse().ok())
