@@ -1,7 +1,8 @@
-//! A Python venv with the MCAP reader and writer (PyPI `mcap`,
-//! `mcap-ros2-support`, `protobuf`), made by the tests themselves under the
-//! target dir. If pip cannot install them, the tests that need it fail when
-//! `CI` is set and print SKIPPED otherwise.
+//! Python venvs made by the tests themselves under the target dir: one with
+//! the MCAP reader and writer (PyPI `mcap`, `mcap-ros2-support`, `protobuf`),
+//! and [`venv`] for any other pinned set (schemathesis). If pip cannot
+//! install them, the tests that need them fail when `CI` is set and print
+//! SKIPPED otherwise.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -16,18 +17,26 @@ const PACKAGES: [&str; 3] = [
 
 /// The venv's python, or `None` (outside CI) when it cannot be made.
 pub fn python() -> Option<PathBuf> {
-    // Tests run in parallel: one makes the venv, the others wait for it.
+    venv(
+        "pyenv-mcap-1.6.0",
+        &PACKAGES,
+        "import importlib.metadata as m, mcap, mcap_ros2, google.protobuf; \
+         assert m.version('mcap') == '1.6.0' and m.version('mcap-ros2-support') == '0.6.0'",
+    )
+}
+
+/// The python of a venv `name` under the target dir holding `packages`
+/// (pip-installed on first use; `probe`, a Python snippet, says whether they
+/// are there), or `None` (outside CI) when it cannot be made.
+pub fn venv(name: &str, packages: &[&str], probe: &str) -> Option<PathBuf> {
+    // Tests run in parallel: one makes a venv, the others wait for it.
     static LOCK: Mutex<()> = Mutex::new(());
     let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("pyenv-mcap-1.6.0");
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let py = dir.join("bin/python");
     let ready = || {
         Command::new(&py)
-            .args([
-                "-c",
-                "import importlib.metadata as m, mcap, mcap_ros2, google.protobuf; \
-                 assert m.version('mcap') == '1.6.0' and m.version('mcap-ros2-support') == '0.6.0'",
-            ])
+            .args(["-c", probe])
             .status()
             .is_ok_and(|s| s.success())
     };
@@ -47,10 +56,10 @@ pub fn python() -> Option<PathBuf> {
     )
     .and_then(|()| {
         step(
-            "pip install mcap mcap-ros2-support protobuf",
+            &format!("pip install {packages:?}"),
             Command::new(dir.join("bin/pip"))
                 .args(["install", "--quiet"])
-                .args(PACKAGES),
+                .args(packages),
         )
     });
     match made {
@@ -61,9 +70,9 @@ pub fn python() -> Option<PathBuf> {
                 .unwrap_or_else(|| "the packages do not import".into());
             assert!(
                 std::env::var_os("CI").is_none(),
-                "CI is set and the Python MCAP packages cannot be installed: {why}"
+                "CI is set and {packages:?} cannot be installed: {why}"
             );
-            eprintln!("SKIPPED: cannot install {PACKAGES:?} ({why}); set CI to make this fail");
+            eprintln!("SKIPPED: cannot install {packages:?} ({why}); set CI to make this fail");
             None
         }
     }
