@@ -314,6 +314,14 @@ fn after_kill_9_the_files_read_up_to_the_last_chunk() {
         assert_eq!(post(&http, &base, "crash", &s), 200);
         sent.extend(s);
     }
+    // Files open lazily: if the 40th batch filled a file, the writer closed
+    // it and no file is open. One more (single-sample) batch opens the next
+    // one, so the kill below meets an open file (unless this one sample
+    // fills that file as well: about 1/2000 as likely as the case it covers;
+    // without it the test failed once under load, rotation on the last batch).
+    let s = samples(40, 1_000_000_000 + 40 * 2000 * 3_500_000, 1);
+    assert_eq!(post(&http, &base, "crash", &s), 200);
+    sent.extend(s);
     // The writer ends its chunk at least every second.
     std::thread::sleep(Duration::from_millis(2500));
     d.kill9();
