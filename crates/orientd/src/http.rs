@@ -328,11 +328,7 @@ async fn put_stream(
     let req: StreamConfigRequest = if bytes.iter().all(u8::is_ascii_whitespace) {
         StreamConfigRequest::default()
     } else {
-        if media(&headers)? != Media::Json {
-            return Err(ApiError::UnsupportedMediaType(
-                "stream configuration must be application/json".into(),
-            ));
-        }
+        require_json(&headers, "stream configuration")?;
         parse_object(&bytes, "the stream configuration", &["body"])?
     };
     let (view, how) = st.engine.put(&id, &raw_config(&req))?;
@@ -359,6 +355,17 @@ async fn delete_stream(
     Ok(StatusCode::NO_CONTENT)
 }
 
+/// 415 unless the body is JSON: `{subject} must be application/json`.
+fn require_json(headers: &HeaderMap, subject: &str) -> Result<(), ApiError> {
+    if media(headers)? == Media::Json {
+        Ok(())
+    } else {
+        Err(ApiError::UnsupportedMediaType(format!(
+            "{subject} must be application/json"
+        )))
+    }
+}
+
 async fn patch_body(
     State(st): State<Arc<AppState>>,
     Id(id): Id,
@@ -366,11 +373,7 @@ async fn patch_body(
     body: Body,
 ) -> Result<Response, ApiError> {
     let bytes = read_body(&st, &headers, body).await?;
-    if media(&headers)? != Media::Json {
-        return Err(ApiError::UnsupportedMediaType(
-            "the body patch must be application/json".into(),
-        ));
-    }
+    require_json(&headers, "the body patch")?;
     let patch: BodyPatch = parse_object(&bytes, "the body patch", &[])?;
     let view = st.engine.patch_body(id.as_str(), &raw_body(&patch))?;
     st.persist.after_write().await?;
