@@ -130,7 +130,7 @@ impl Session {
         serde_json::from_str(&body).unwrap()
     }
 
-    fn create(&self) {
+    fn create(&mut self) {
         let r = self
             .http
             .put(format!("{}/v1/streams/s", self.base))
@@ -138,6 +138,10 @@ impl Session {
             .send()
             .unwrap();
         assert_eq!(r.status().as_u16(), 201);
+        // The created, empty stream is a state it had: a snapshot written
+        // before the first POST's (the disk may fill before that one is
+        // written) restores it.
+        self.states.push(self.attitude());
     }
 
     /// Posts the next batch; returns the status (200 or 503, nothing else)
@@ -273,7 +277,16 @@ fn snapshot_mode_killed_while_the_disk_is_full_restarts_at_a_state_it_had() {
     fs.unfill();
     let d = start(&fs, "snapshot");
     c.reconnect(&d);
-    c.check_restored();
+    // Snapshot mode promises no durability: if the disk filled before even
+    // the create was written, the stream is absent after the restart, which
+    // is also a state the daemon really had (before the PUT).
+    if c.get("/v1/streams/s").0 == 404 {
+        c.states.clear();
+        c.next_t = 1;
+        c.create();
+    } else {
+        c.check_restored();
+    }
     // And it goes on from there.
     assert_eq!(c.post(), 200);
 }
