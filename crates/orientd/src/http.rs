@@ -235,6 +235,51 @@ async fn read_body(st: &AppState, headers: &HeaderMap, body: Body) -> Result<Byt
     })
 }
 
+/// A sample route's body (`POST /v1/streams/{id}/samples`, `POST
+/// /v1/samples`): its media type checked first (415), then read within the
+/// size limit (413). It never rejects by itself: the handler sees the
+/// outcome, so that a refused request is timed and counted like any other;
+/// `started` is when the request reached the route.
+struct SentBody {
+    started: Instant,
+    read: Result<(Media, Bytes), ApiError>,
+}
+
+impl axum::extract::FromRequest<Arc<AppState>> for SentBody {
+    type Rejection = std::convert::Infallible;
+
+    async fn from_request(req: Request, st: &Arc<AppState>) -> Result<Self, Self::Rejection> {
+        let started = Instant::now();
+        let (parts, body) = req.into_parts();
+        let read = match media(&parts.headers) {
+            Ok(m) => read_body(st, &parts.headers, body).await.map(|b| (m, b)),
+            Err(e) => Err(e),
+        };
+        Ok(Self { started, read })
+    }
+}
+
+/// A document route's body (`PUT /v1/streams/{id}`, `PATCH .../body`): read
+/// within the size limit (413), with the headers for the media check the
+/// route makes next.
+struct DocBody {
+    headers: HeaderMap,
+    bytes: Bytes,
+}
+
+impl axum::extract::FromRequest<Arc<AppState>> for DocBody {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, st: &Arc<AppState>) -> Result<Self, Self::Rejection> {
+        let (parts, body) = req.into_parts();
+        let bytes = read_body(st, &parts.headers, body).await?;
+        Ok(Self {
+            headers: parts.headers,
+            bytes,
+        })
+    }
+}
+
 /// Parses a JSON body; a number too large for f64 (e.g. `1e999`, which would
 /// be infinite) is a non-finite number: 422, as the contract says.
 fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
@@ -317,10 +362,8 @@ async fn list_streams(State(st): State<Arc<AppState>>) -> Json<StreamList> {
 async fn put_stream(
     State(st): State<Arc<AppState>>,
     Id(id): Id,
-    headers: HeaderMap,
-    body: Body,
+    DocBody { headers, bytes }: DocBody,
 ) -> Result<Response, ApiError> {
-    let bytes = read_body(&st, &headers, body).await?;
     let req: StreamConfigRequest = if bytes.iter().all(u8::is_ascii_whitespace) {
         StreamConfigRequest::default()
     } else {
@@ -365,10 +408,8 @@ fn require_json(headers: &HeaderMap, subject: &str) -> Result<(), ApiError> {
 async fn patch_body(
     State(st): State<Arc<AppState>>,
     Id(id): Id,
-    headers: HeaderMap,
-    body: Body,
+    DocBody { headers, bytes }: DocBody,
 ) -> Result<Response, ApiError> {
-    let bytes = read_body(&st, &headers, body).await?;
     require_json(&headers, "the body patch")?;
     let patch: BodyPatch = parse_object(&bytes, "the body patch", &[])?;
     let view = st.engine.patch_body(id.as_str(), &raw_body(&patch))?;
@@ -403,13 +444,10 @@ fn ingest_one(st: &AppState, id: &str, samples: &[Sample]) -> Result<IngestRespo
 async fn post_samples(
     State(st): State<Arc<AppState>>,
     Id(id): Id,
-    headers: HeaderMap,
-    body: Body,
+    SentBody { started, read }: SentBody,
 ) -> Result<Response, ApiError> {
-    let started = Instant::now();
     let result = async {
-        let m = media(&headers)?;
-        let bytes = read_body(&st, &headers, body).await?;
+        let (m, bytes) = read?;
         let samples = match m {
             Media::Json => {
                 let req: SamplesRequest = parse_json(&bytes)?;
@@ -472,12 +510,9 @@ fn pb_batch_count(mut buf: &[u8]) -> Result<usize, prost::DecodeError> {
 
 async fn post_multi(
     State(st): State<Arc<AppState>>,
-    headers: HeaderMap,
-    body: Body,
+    SentBody { started, read }: SentBody,
 ) -> Result<Response, ApiError> {
-    let started = Instant::now();
-    let m = media(&headers)?;
-    let bytes = read_body(&st, &headers, body).await?;
+    let (m, bytes) = read?;
     // Per batch: the stream id and its samples, or why it could not be read.
     let batches: Vec<(String, Result<Vec<Sample>, ApiError>)> = match m {
         Media::Json => {
