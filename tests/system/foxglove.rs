@@ -136,10 +136,15 @@ impl Client {
                     }
                 }
                 Ok(_) => {}
+                // A timed-out read, or one a signal interrupted (EINTR: a
+                // socket read with a timeout is never restarted), read
+                // nothing: read again.
                 Err(tungstenite::Error::Io(e))
                     if matches!(
                         e.kind(),
-                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                        std::io::ErrorKind::WouldBlock
+                            | std::io::ErrorKind::TimedOut
+                            | std::io::ErrorKind::Interrupted
                     ) => {}
                 Err(e) => panic!("WebSocket read failed: {e}"),
             }

@@ -33,50 +33,16 @@ fn ensure_chromium() -> (PathBuf, PathBuf) {
     found().expect("chromium and chromedriver after installing them")
 }
 
-/// A venv with Selenium and Pillow (made once under the target dir).
+/// A venv with Selenium and Pillow (made once under the target dir, by the
+/// one venv maker of the suite, `pyenv::venv`).
 fn venv() -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("pyenv-selenium-4.38.0");
-    let py = dir.join("bin/python");
-    let ready = || {
-        Command::new(&py)
-            .args([
-                "-c",
-                "import importlib.metadata as m, selenium, PIL; \
-                 assert m.version('selenium') == '4.38.0' and m.version('pillow') == '11.3.0'",
-            ])
-            .stderr(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success())
-    };
-    if ready() {
-        return py;
-    }
-    let run = |what: &str, cmd: &mut Command| {
-        let o = cmd
-            .output()
-            .unwrap_or_else(|e| panic!("{what}: cannot run: {e}"));
-        assert!(
-            o.status.success(),
-            "{what} failed: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-    };
-    run(
-        "python3 -m venv",
-        Command::new("python3")
-            .args(["-m", "venv", "--clear"])
-            .arg(&dir),
-    );
-    run(
-        "pip install selenium pillow",
-        Command::new(dir.join("bin/pip")).args(["install", "--quiet", SELENIUM, PILLOW]),
-    );
-    assert!(
-        ready(),
-        "selenium and pillow do not import from {}",
-        dir.display()
-    );
-    py
+    crate::pyenv::venv(
+        "pyenv-selenium-4.38.0",
+        &[SELENIUM, PILLOW],
+        "import importlib.metadata as m, selenium, PIL; \
+         assert m.version('selenium') == '4.38.0' and m.version('pillow') == '11.3.0'",
+    )
+    .expect("a venv with selenium and pillow (PyPI is needed; set CI to see why it failed)")
 }
 
 /// Where the screenshots are kept after the test (`target/tmp/dashboard/`).
