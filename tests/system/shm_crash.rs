@@ -3,10 +3,10 @@
 //! and restarted while its clients keep running. The daemon side keeps working
 //! and dead nodes are cleaned up.
 
-mod common;
-
-use common::{AttitudeClient, Daemon, GyroClient, Iox, TIMEOUT, eventually, ramp};
 use orient_engine::RawStreamConfig;
+use orient_testkit::shm::{
+    AttitudeClient, Daemon, GyroClient, ShmWorld, TIMEOUT, eventually, ramp,
+};
 use orient_wire::shm::Attitude;
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Child, ChildStdout, Command, Stdio};
@@ -38,9 +38,9 @@ impl Drop for Tool {
     }
 }
 
-fn tool(iox: &Iox, args: &[&str]) -> Tool {
+fn tool(iox: &ShmWorld, args: &[&str]) -> Tool {
     Tool(
-        Command::new(env!("CARGO_BIN_EXE_orient-shm-tool"))
+        Command::new(crate::support::bin("orient-shm-tool"))
             .args(args)
             .envs(iox.env())
             .stdin(Stdio::piped())
@@ -78,7 +78,7 @@ fn kill9(mut c: Tool) {
 
 #[test]
 fn publisher_killed_mid_stream_leaves_nothing_that_breaks_the_next() {
-    let iox = Iox::new("kill-pub");
+    let iox = ShmWorld::new("kill-pub");
     let d = Daemon::start(&iox);
     let key = d.create("p", &RawStreamConfig::default());
     let mut child = tool(
@@ -136,7 +136,7 @@ fn publisher_killed_mid_stream_leaves_nothing_that_breaks_the_next() {
 
 #[test]
 fn subscriber_killed_mid_stream_does_not_block_the_daemon() {
-    let iox = Iox::new("kill-sub");
+    let iox = ShmWorld::new("kill-sub");
     let d = Daemon::start(&iox);
     let key = d.create("s", &RawStreamConfig::default());
     let client = GyroClient::new(&iox, 16);
@@ -169,7 +169,7 @@ fn subscriber_killed_mid_stream_does_not_block_the_daemon() {
 
 #[test]
 fn daemon_killed_and_restarted_while_clients_run() {
-    let iox = Iox::new("kill-daemon");
+    let iox = ShmWorld::new("kill-daemon");
     let serve = || {
         let mut c = tool(&iox, &["serve", "--stream", "robot"]);
         let mut out = BufReader::new(c.stdout.take().unwrap());

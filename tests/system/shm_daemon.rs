@@ -4,15 +4,15 @@
 //! numbers HTTP answers, /metrics has the adapter's totals, and the daemon
 //! raised its open-file limit.
 
-use crate::shmenv::ShmEnv;
 use crate::support::Orientd;
 use iceoryx2::prelude::*;
+use orient_testkit::shm::ShmWorld;
 use orient_wire::shm::{Attitude, ServiceNames};
 use std::time::{Duration, Instant};
 
 #[test]
 fn http_updates_come_out_on_the_all_streams_service_of_the_configured_iceoryx2() {
-    let env = ShmEnv::new("shm-daemon");
+    let env = ShmWorld::new("shm-daemon");
     let prefix = env.prefix.as_str();
     let mut args = vec!["--durability".to_string(), "none".into()];
     args.extend(env.args());

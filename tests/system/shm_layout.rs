@@ -12,7 +12,7 @@ use std::collections::HashMap;
 use std::mem::{align_of, offset_of, size_of};
 
 fn header() -> String {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../../proto/orientd_shm.h");
+    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../proto/orientd_shm.h");
     std::fs::read_to_string(p).expect("proto/orientd_shm.h")
 }
 
@@ -196,7 +196,7 @@ fn type_names() -> [&'static str; 6] {
 
 #[test]
 fn header_compiles_as_c11_with_its_asserts() {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../../proto/orientd_shm.h");
+    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../proto/orientd_shm.h");
     let out = std::process::Command::new("cc")
         .args([
             "-std=c11",

@@ -15,8 +15,8 @@
 //! tests fail (never a skip counted as a pass).
 
 use crate::pyenv;
-use crate::shmenv::ShmEnv;
 use crate::support::Orientd;
+use orient_testkit::shm::ShmWorld;
 use orient_wire::json::{SampleJson, SamplesRequest};
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader, Lines};
@@ -110,12 +110,12 @@ struct World {
     d: Orientd,
     http: reqwest::blocking::Client,
     py: PathBuf,
-    env: ShmEnv,
+    env: ShmWorld,
 }
 
 impl World {
     fn start(tag: &str, py: PathBuf) -> World {
-        let env = ShmEnv::new(tag);
+        let env = ShmWorld::new(tag);
         let mut args = vec!["--durability".to_string(), "none".into()];
         args.extend(env.args());
         let args: Vec<&str> = args.iter().map(String::as_str).collect();

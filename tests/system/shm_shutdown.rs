@@ -5,9 +5,9 @@
 //! and it really closed every service on the way (none is left under its
 //! iceoryx2 root, so the speed is not bought by leaking them).
 
-use crate::shmenv::ShmEnv;
 use crate::support::Orientd;
 use iceoryx2::prelude::*;
+use orient_testkit::shm::ShmWorld;
 use std::time::{Duration, Instant};
 
 const STREAMS: usize = 1000;
@@ -22,7 +22,7 @@ fn metric(page: &str, name: &str) -> Option<f64> {
 }
 
 /// The services under `env`'s iceoryx2 root whose names start with its prefix.
-fn services_left(env: &ShmEnv) -> Vec<String> {
+fn services_left(env: &ShmWorld) -> Vec<String> {
     let mut names = Vec::new();
     ipc::Service::list(&env.iox_config(), |s| {
         let name = s.static_details.name().to_string();
@@ -37,7 +37,7 @@ fn services_left(env: &ShmEnv) -> Vec<String> {
 
 #[test]
 fn sigterm_exits_within_2_s_with_1000_stream_services_open() {
-    let env = ShmEnv::new("shutdown");
+    let env = ShmWorld::new("shutdown");
     let mut args = vec!["--durability".to_string(), "none".into()];
     args.extend(env.args());
     args.extend(["--shm-max-stream-services".into(), STREAMS.to_string()]);

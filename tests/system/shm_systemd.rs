@@ -11,8 +11,8 @@
 //! `/tmp` (the base unit's layout) the same client finds nothing. Needs root
 //! (mount namespaces, a second uid), as the disk-fault tests do.
 
-use crate::shmenv::ShmEnv;
 use crate::support::{self, Orientd, bin, is_root};
+use orient_testkit::shm::ShmWorld;
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
@@ -218,7 +218,7 @@ fn the_sysusers_entry_creates_the_drop_ins_user() {
 /// directory (bind-mounted at `/run/orientd` in the namespaces) and the
 /// state directory, outside `/tmp` (a private `/tmp` hides the host's).
 struct Unit {
-    env: ShmEnv,
+    env: ShmWorld,
     dir: tempfile::TempDir,
     run: PathBuf,
     data: PathBuf,
@@ -240,7 +240,7 @@ impl Unit {
             std::fs::set_permissions(d, std::fs::Permissions::from_mode(mode)).unwrap();
         }
         Self {
-            env: ShmEnv::new(tag),
+            env: ShmWorld::new(tag),
             dir,
             run,
             data,

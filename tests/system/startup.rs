@@ -14,7 +14,7 @@ use std::process::{Command, Stdio};
 fn a_start_on_defaults_prints_only_our_info_lines() {
     // Its own iceoryx2 world; dropped at the end, it removes the /dev/shm
     // segment iceoryx2 keeps per file prefix.
-    let shm = crate::shmenv::ShmEnv::new("startup");
+    let shm = orient_testkit::shm::ShmWorld::new("startup");
     let mut child = Command::new(bin("orientd"))
         .args(["--listen", "127.0.0.1:0", "--log", "info", "--data-dir"])
         .arg(shm.data_dir())

@@ -1,5 +1,5 @@
 //! Test-only: the ingestion conformance cases as data, one table run over
-//! every transport (shared memory in `crates/orient-shm/tests/conformance.rs`,
+//! every transport (shared memory in `crates/orient-shm/tests/shm/conformance.rs`,
 //! HTTP in `crates/orientd/tests/router/conformance_http.rs`; see [`Case`] for how). Each case creates one stream with [`Case::config`],
 //! sends its batches in order and expects each batch's outcome; afterwards the
 //! stream must be exactly where a reference engine fed only the accepted

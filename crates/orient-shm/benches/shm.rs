@@ -4,12 +4,9 @@
 //! batch out, a 280-byte attitude back, events to wake both sides) in the same
 //! run. Run: `cargo bench -p orient-shm --bench shm`.
 
-#[path = "../tests/common/mod.rs"]
-mod common;
-
-use common::{AllClient, AttitudeClient, Daemon, GyroClient, Iox, node};
 use iceoryx2::prelude::*;
 use orient_engine::{RawStreamConfig, Sample};
+use orient_testkit::shm::{AllClient, AttitudeClient, Daemon, GyroClient, ShmWorld, node};
 use orient_wire::shm::{Attitude, GyroBatchHeader, GyroSample};
 use std::time::{Duration, Instant};
 
@@ -20,7 +17,7 @@ fn samples(t0: u64, n: usize) -> Vec<Sample> {
 }
 
 fn ingest(batch: usize, total: usize) {
-    let iox = Iox::new("bench-ingest");
+    let iox = ShmWorld::new("bench-ingest");
     let d = Daemon::start(&iox);
     let key = d.create("bench", &RawStreamConfig::default());
     let client = GyroClient::new(&iox, batch);
@@ -63,7 +60,7 @@ fn report(name: &str, mut v: Vec<Duration>) {
 /// Publish one sample, wait (on the event) for the attitude it causes: on the
 /// stream's own service, or (`all`) on the all-streams service.
 fn daemon_latency(n: usize, all: bool) -> Vec<Duration> {
-    let iox = Iox::new("bench-lat");
+    let iox = ShmWorld::new("bench-lat");
     let d = Daemon::start(&iox);
     let key = d.create("lat", &RawStreamConfig::default());
     let client = GyroClient::new(&iox, 1);
@@ -97,7 +94,7 @@ fn daemon_latency(n: usize, all: bool) -> Vec<Duration> {
 /// Bare iceoryx2: ping = 1-sample gyro slice + header, pong = Attitude, each
 /// followed by an event notification, echoed by a thread that blocks on its listener.
 fn baseline_latency(n: usize) -> Vec<Duration> {
-    let iox = Iox::new("bench-base");
+    let iox = ShmWorld::new("bench-base");
     let ping = ServiceName::new("bench/ping").unwrap();
     let pong = ServiceName::new("bench/pong").unwrap();
     let ready = std::sync::Arc::new(std::sync::Barrier::new(2));

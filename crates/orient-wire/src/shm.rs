@@ -2,7 +2,7 @@
 //! `proto/orientd_shm.h` (feature `shm`), and the service names built from a prefix.
 //!
 //! These structs are byte-for-byte the C header's: same field order, sizes,
-//! alignments and offsets (checked by `crates/orient-shm/tests/layout.rs` against the
+//! alignments and offsets (checked by `tests/system/shm_layout.rs` against the
 //! `_Static_assert`s in the header), and each carries the iceoryx2 type name
 //! that every client — Rust, C, Python ctypes — must announce, so that services
 //! opened from different languages match (iceoryx2 compares type name, size and

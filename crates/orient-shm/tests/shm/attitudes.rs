@@ -3,19 +3,18 @@
 //! subscriber that never reads does not slow ingest, replaced and deleted
 //! streams behave, and an adapter restart is survived by running clients.
 
-mod common;
-
-use common::{
-    AttitudeClient, Daemon, GyroClient, Iox, TIMEOUT, body_config, eventually, expected_message,
-    ramp,
-};
 use orient_engine::RawStreamConfig;
+use orient_testkit::shm;
+use orient_testkit::shm::{
+    AttitudeClient, Daemon, GyroClient, ShmWorld, TIMEOUT, body_config, eventually,
+    expected_message, ramp,
+};
 use orient_wire::shm::{ATTITUDE_HAS_T, STATUS_ACCEPTED};
 use std::time::{Duration, Instant};
 
 #[test]
 fn every_update_is_published_with_the_engines_numbers() {
-    let iox = Iox::new("every-update");
+    let iox = ShmWorld::new("every-update");
     let d = Daemon::start(&iox);
     let key = d.create("imu", &body_config());
     let client = GyroClient::new(&iox, 64);
@@ -51,7 +50,7 @@ fn every_update_is_published_with_the_engines_numbers() {
 
 #[test]
 fn late_joiner_gets_latest_value_and_a_wake() {
-    let iox = Iox::new("late-joiner");
+    let iox = ShmWorld::new("late-joiner");
     let d = Daemon::start(&iox);
     let key = d.create("late", &body_config());
     let client = GyroClient::new(&iox, 64);
@@ -78,7 +77,7 @@ fn late_joiner_gets_latest_value_and_a_wake() {
 
 #[test]
 fn a_subscriber_that_never_reads_does_not_hold_up_ingest() {
-    let iox = Iox::new("stuck-sub");
+    let iox = ShmWorld::new("stuck-sub");
     let d = Daemon::start(&iox);
     let key = d.create("busy", &RawStreamConfig::default());
     let client = GyroClient::new(&iox, 16);
@@ -105,7 +104,7 @@ fn a_subscriber_that_never_reads_does_not_hold_up_ingest() {
 
 #[test]
 fn replace_resets_and_delete_removes_the_service() {
-    let iox = Iox::new("replace-delete");
+    let iox = ShmWorld::new("replace-delete");
     let d = Daemon::start(&iox);
     let key = d.create("r", &RawStreamConfig::default());
     let client = GyroClient::new(&iox, 16);
@@ -133,7 +132,7 @@ fn replace_resets_and_delete_removes_the_service() {
 
 #[test]
 fn clients_survive_an_adapter_restart() {
-    let iox = Iox::new("restart");
+    let iox = ShmWorld::new("restart");
     let mut d = Daemon::start(&iox);
     let key = d.create("keep", &RawStreamConfig::default());
     let client = GyroClient::new(&iox, 16);
@@ -161,7 +160,7 @@ fn clients_survive_an_adapter_restart() {
 
 #[test]
 fn a_second_daemon_on_the_same_prefix_is_refused() {
-    let iox = Iox::new("twice");
+    let iox = ShmWorld::new("twice");
     let _d = Daemon::start(&iox);
     let err = orient_shm::prepare(iox.shm_config())
         .err()
@@ -180,14 +179,14 @@ fn estimates_carry_the_attitude_and_the_estimate() {
     use orient_wire::shm::{
         ESTIMATE_HAS_BIAS_SIGMA, ESTIMATE_HAS_COVARIANCE, ESTIMATE_MAG_DISTURBED, ESTIMATE_REST,
     };
-    let iox = Iox::new("estimates");
+    let iox = ShmWorld::new("estimates");
     let d = Daemon::start(&iox);
     let raw = RawStreamConfig {
         estimator: Some(EstimatorKind::Marg),
         ..body_config()
     };
     let key = d.create("marg", &raw);
-    let sub = common::EstimatesClient::new(&iox);
+    let sub = shm::EstimatesClient::new(&iox);
     let client = GyroClient::new(&iox, 64);
     let samples: Vec<_> = ramp(0, 40, 10)
         .into_iter()

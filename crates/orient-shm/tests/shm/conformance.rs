@@ -5,17 +5,16 @@
 //! v1.1 layout (`{prefix}/v1/samples`), and each case without acc/mag also
 //! over the v1 one (`{prefix}/v1/gyro`), with the same outcomes.
 
-mod common;
-
-use common::{Daemon, GyroClient, Iox};
 use orient_conformance::{Expect, Target, UNKNOWN_KEY, cases};
 use orient_engine::{Engine, EngineConfig, RejectReason, StreamId};
 use orient_shm::{ShmConfig, UNKNOWN_STREAM};
+use orient_testkit::shm;
+use orient_testkit::shm::{Daemon, GyroClient, ShmWorld};
 use orient_wire::shm::{NO_INDEX, STATUS_ACCEPTED};
 
 #[test]
 fn conformance_cases_over_shared_memory() {
-    let iox = Iox::new("conformance");
+    let iox = ShmWorld::new("conformance");
     let daemon = Daemon::start_with(ShmConfig {
         // The too-large case sends 100,001 samples (3.2 MB): keep the
         // client's segment (buffer × largest batch) small.
@@ -139,9 +138,9 @@ fn conformance_cases_over_shared_memory() {
 /// batch), nothing applied; an unknown key is still reported as such.
 #[test]
 fn malformed_sensor_batches_are_rejected_whole_and_counted() {
-    use common::sensor_sample;
+    use orient_testkit::shm::sensor_sample;
     use orient_wire::shm::{STATUS_MALFORMED, STATUS_UNKNOWN_STREAM};
-    let iox = Iox::new("malformed");
+    let iox = ShmWorld::new("malformed");
     let daemon = Daemon::start(&iox);
     let client = GyroClient::new(&iox, 64);
     let raw = orient_engine::RawStreamConfig::default();
@@ -150,11 +149,11 @@ fn malformed_sensor_batches_are_rejected_whole_and_counted() {
     reference
         .put(&StreamId::parse("bad-flags").unwrap(), &raw)
         .unwrap();
-    let good: Vec<_> = common::ramp(0, 4, 10);
+    let good: Vec<_> = shm::ramp(0, 4, 10);
     assert_eq!(client.send_sensor(key, 1, &good), 1);
     assert_eq!(client.result(1).status, STATUS_ACCEPTED);
     reference.ingest("bad-flags", &good).unwrap();
-    let later = common::ramp(100, 3, 10);
+    let later = shm::ramp(100, 3, 10);
     let mut unknown_bit: Vec<_> = later.iter().map(sensor_sample).collect();
     unknown_bit[2].flags |= 4;
     let mut reserved: Vec<_> = later.iter().map(sensor_sample).collect();

@@ -3,26 +3,25 @@
 //! fleet is still published), thousands of new streams get their services
 //! opened without losing an update, and a results listener is woken.
 
-mod common;
-
-use common::{
-    AllClient, AttitudeClient, Daemon, GyroClient, Iox, eventually, expected_message, ramp,
-};
 use iceoryx2::prelude::*;
 use orient_engine::RawStreamConfig;
+use orient_testkit::shm;
+use orient_testkit::shm::{
+    AllClient, AttitudeClient, Daemon, GyroClient, ShmWorld, eventually, expected_message, ramp,
+};
 use orient_wire::shm::STATUS_ACCEPTED;
 use std::collections::HashMap;
 use std::time::Duration;
 
 #[test]
 fn the_all_streams_service_carries_every_update_of_every_stream_in_order() {
-    let iox = Iox::new("all-streams");
+    let iox = ShmWorld::new("all-streams");
     let d = Daemon::start(&iox);
     let all = AllClient::new(&iox);
     let ids = ["a", "b", "c"];
     let keys: Vec<u64> = ids
         .iter()
-        .map(|id| d.create(id, &common::body_config()))
+        .map(|id| d.create(id, &shm::body_config()))
         .collect();
     let client = GyroClient::new(&iox, 16);
     let mut seq = 0;
@@ -53,7 +52,7 @@ fn the_all_streams_service_carries_every_update_of_every_stream_in_order() {
 
 #[test]
 fn streams_beyond_the_service_limit_are_still_on_the_all_streams_service() {
-    let iox = Iox::new("limit");
+    let iox = ShmWorld::new("limit");
     let d = Daemon::start_with(orient_shm::ShmConfig {
         max_attitude_services: 2,
         ..iox.shm_config()
@@ -80,7 +79,7 @@ fn streams_beyond_the_service_limit_are_still_on_the_all_streams_service() {
     assert!(s.attitude_refused >= 3, "{s:?}");
     assert_eq!(s.attitude_errors, 0, "{s:?}");
     // Exactly two streams have a service of their own; the others none.
-    let node = common::node(&iox, "probe");
+    let node = shm::node(&iox, "probe");
     let with_service = keys
         .iter()
         .filter(|&&k| {
@@ -95,7 +94,7 @@ fn streams_beyond_the_service_limit_are_still_on_the_all_streams_service() {
 
 #[test]
 fn a_thousand_new_streams_get_their_services_without_losing_an_update() {
-    let iox = Iox::new("thousand");
+    let iox = ShmWorld::new("thousand");
     let d = Daemon::start(&iox);
     let n = 1000usize;
     let keys: Vec<u64> = (0..n)
@@ -139,11 +138,11 @@ fn a_thousand_new_streams_get_their_services_without_losing_an_update() {
 
 #[test]
 fn a_results_listener_is_woken_after_each_pass() {
-    let iox = Iox::new("results-event");
+    let iox = ShmWorld::new("results-event");
     let d = Daemon::start(&iox);
     let key = d.create("r", &RawStreamConfig::default());
     let client = GyroClient::new(&iox, 16);
-    let node = common::node(&iox, "results-listener");
+    let node = shm::node(&iox, "results-listener");
     let listener = node
         .service_builder(&ServiceName::new(&iox.names().results()).unwrap())
         .event()
@@ -157,9 +156,7 @@ fn a_results_listener_is_woken_after_each_pass() {
         // Woken (the callback sees an event id) rather than timed out; the
         // result is there when the wake comes.
         let mut woken = 0;
-        listener
-            .timed_wait(|_| woken += 1, common::TIMEOUT)
-            .unwrap();
+        listener.timed_wait(|_| woken += 1, shm::TIMEOUT).unwrap();
         assert!(woken > 0, "no results event for batch {seq}");
         let r = client
             .results
@@ -172,7 +169,7 @@ fn a_results_listener_is_woken_after_each_pass() {
 
 #[test]
 fn a_stream_deleted_and_recreated_while_its_service_opens_ends_with_one_current_service() {
-    let iox = Iox::new("recreate");
+    let iox = ShmWorld::new("recreate");
     let d = Daemon::start(&iox);
     let client = GyroClient::new(&iox, 16);
     for round in 0..5u64 {
@@ -205,7 +202,7 @@ fn an_update_that_arrives_after_a_newer_one_of_its_stream_is_not_published() {
     // Two threads changing one stream notify the sinks after the stream's
     // lock: the later change can arrive first. Driven here through the sink
     // directly, with the engine's change numbers out of order.
-    let iox = Iox::new("order");
+    let iox = ShmWorld::new("order");
     let (sink, pending) = orient_shm::prepare(iox.shm_config()).expect("prepare");
     let engine = std::sync::Arc::new(orient_engine::Engine::new(
         orient_engine::EngineConfig::default(),

@@ -1,5 +1,5 @@
 //! The ingestion conformance table (`orient_conformance`, the same cases
-//! `crates/orient-shm/tests/conformance.rs` runs over shared memory) over
+//! `crates/orient-shm/tests/shm/conformance.rs` runs over shared memory) over
 //! HTTP through the real router: each batch's status, `accepted` and problem
 //! `index`; each stream's counters; and its final attitude against a
 //! reference engine fed only the accepted batches. One suite, two transports.
