@@ -387,99 +387,14 @@ fn invalid(flag: &'static str, detail: impl Into<String>) -> ConfigError {
 impl Args {
     /// Validates the arguments and loads the replay file, if any.
     pub fn validate(&self) -> Result<Config, ConfigError> {
+        self.check_numbers()?;
         let url = self.url.trim_end_matches('/').to_string();
-        if !url.starts_with("http://") {
-            return Err(invalid(
-                "--url",
-                format!("{url:?} must start with http:// (this build has no TLS)"),
-            ));
-        }
-        if self.streams == 0 {
-            return Err(invalid("--streams", "must be at least 1"));
-        }
-        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1e6) {
-            return Err(invalid("--rate-hz", "must be > 0 and <= 1e6"));
-        }
-        if self.batch == 0 || self.batch > orient_wire::MAX_BATCH_SAMPLES {
-            return Err(invalid(
-                "--batch",
-                format!("must be 1 ..= {}", orient_wire::MAX_BATCH_SAMPLES),
-            ));
-        }
-        if self.shm_prefix.is_empty() {
-            return Err(invalid("--shm-prefix", "must not be empty"));
-        }
-        if self.connections == 0 {
-            return Err(invalid("--connections", "must be at least 1"));
-        }
-        if !(0.0..=0.5).contains(&self.jitter) {
-            return Err(invalid("--jitter", "must be in [0, 0.5]"));
-        }
-        if !(self.max_gap_s.is_finite() && self.max_gap_s > 0.0) {
-            return Err(invalid("--max-gap-s", "must be > 0"));
-        }
-        if !(self.timeout_s.is_finite() && self.timeout_s > 0.0) {
-            return Err(invalid("--timeout-s", "must be > 0"));
-        }
-        if let Some(t) = self.tolerance_rad
-            && !(t.is_finite() && t > 0.0)
-        {
-            return Err(invalid("--tolerance-rad", "must be > 0"));
-        }
-        for (flag, v) in [
-            ("--omega", self.omega),
-            ("--alpha", self.alpha),
-            ("--beta-deg", self.beta_deg),
-        ] {
-            if !v.is_finite() {
-                return Err(invalid(flag, "must be a finite number"));
-            }
-        }
-        let pace = match self.pace.as_str() {
-            "realtime" => Pace::Target(self.rate_hz * self.streams as f64),
-            "max" => Pace::Max,
-            other => match other.parse::<f64>() {
-                Ok(v) if v.is_finite() && v > 0.0 => Pace::Target(v),
-                _ => {
-                    return Err(invalid(
-                        "--pace",
-                        format!("{other:?}: use realtime, max, or samples/s > 0"),
-                    ));
-                }
-            },
-        };
-        let duration = match self.duration_s {
-            Some(d) if !(d.is_finite() && d > 0.0) => {
-                return Err(invalid("--duration-s", "must be > 0"));
-            }
-            Some(d) => Some(Duration::from_secs_f64(d)),
-            None if self.samples.is_none() => Some(Duration::from_secs(10)),
-            None => None,
-        };
+        let pace = self.pace()?;
+        let duration = self.duration()?;
         if self.samples == Some(0) {
             return Err(invalid("--samples", "must be at least 1"));
         }
-        let motion = match self.motion {
-            MotionKind::Constant => Motion::Constant { omega: self.omega },
-            MotionKind::Ramp => Motion::Ramp {
-                omega0: self.omega,
-                alpha: self.alpha,
-            },
-            MotionKind::Coning => Motion::Coning {
-                omega: self.omega,
-                beta: self.beta_deg.to_radians(),
-            },
-            MotionKind::Replay => {
-                let Some(path) = &self.replay else {
-                    return Err(invalid("--replay", "--motion replay needs --replay FILE"));
-                };
-                let r = Replay::load(path).map_err(|error| ConfigError::Replay {
-                    path: path.clone(),
-                    error,
-                })?;
-                Motion::Replay(std::sync::Arc::new(r))
-            }
-        };
+        let motion = self.motion()?;
         if self.replay.is_some() && self.motion != MotionKind::Replay {
             return Err(invalid("--replay", "only with --motion replay"));
         }
@@ -529,6 +444,113 @@ impl Args {
             progress: self.progress,
             keep_streams: self.keep_streams,
             threads: self.threads,
+        })
+    }
+
+    /// The flags that are checked on their own (URL, counts, ranges).
+    fn check_numbers(&self) -> Result<(), ConfigError> {
+        let url = self.url.trim_end_matches('/');
+        if !url.starts_with("http://") {
+            return Err(invalid(
+                "--url",
+                format!("{url:?} must start with http:// (this build has no TLS)"),
+            ));
+        }
+        if self.streams == 0 {
+            return Err(invalid("--streams", "must be at least 1"));
+        }
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1e6) {
+            return Err(invalid("--rate-hz", "must be > 0 and <= 1e6"));
+        }
+        if self.batch == 0 || self.batch > orient_wire::MAX_BATCH_SAMPLES {
+            return Err(invalid(
+                "--batch",
+                format!("must be 1 ..= {}", orient_wire::MAX_BATCH_SAMPLES),
+            ));
+        }
+        if self.shm_prefix.is_empty() {
+            return Err(invalid("--shm-prefix", "must not be empty"));
+        }
+        if self.connections == 0 {
+            return Err(invalid("--connections", "must be at least 1"));
+        }
+        if !(0.0..=0.5).contains(&self.jitter) {
+            return Err(invalid("--jitter", "must be in [0, 0.5]"));
+        }
+        if !(self.max_gap_s.is_finite() && self.max_gap_s > 0.0) {
+            return Err(invalid("--max-gap-s", "must be > 0"));
+        }
+        if !(self.timeout_s.is_finite() && self.timeout_s > 0.0) {
+            return Err(invalid("--timeout-s", "must be > 0"));
+        }
+        if let Some(t) = self.tolerance_rad
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(invalid("--tolerance-rad", "must be > 0"));
+        }
+        for (flag, v) in [
+            ("--omega", self.omega),
+            ("--alpha", self.alpha),
+            ("--beta-deg", self.beta_deg),
+        ] {
+            if !v.is_finite() {
+                return Err(invalid(flag, "must be a finite number"));
+            }
+        }
+        Ok(())
+    }
+
+    /// `--pace`: realtime, max, or a target rate.
+    fn pace(&self) -> Result<Pace, ConfigError> {
+        Ok(match self.pace.as_str() {
+            "realtime" => Pace::Target(self.rate_hz * self.streams as f64),
+            "max" => Pace::Max,
+            other => match other.parse::<f64>() {
+                Ok(v) if v.is_finite() && v > 0.0 => Pace::Target(v),
+                _ => {
+                    return Err(invalid(
+                        "--pace",
+                        format!("{other:?}: use realtime, max, or samples/s > 0"),
+                    ));
+                }
+            },
+        })
+    }
+
+    /// `--duration-s` (10 s unless `--samples` bounds the run instead).
+    fn duration(&self) -> Result<Option<Duration>, ConfigError> {
+        Ok(match self.duration_s {
+            Some(d) if !(d.is_finite() && d > 0.0) => {
+                return Err(invalid("--duration-s", "must be > 0"));
+            }
+            Some(d) => Some(Duration::from_secs_f64(d)),
+            None if self.samples.is_none() => Some(Duration::from_secs(10)),
+            None => None,
+        })
+    }
+
+    /// `--motion` with its parameters (`--replay FILE` is loaded here).
+    fn motion(&self) -> Result<Motion, ConfigError> {
+        Ok(match self.motion {
+            MotionKind::Constant => Motion::Constant { omega: self.omega },
+            MotionKind::Ramp => Motion::Ramp {
+                omega0: self.omega,
+                alpha: self.alpha,
+            },
+            MotionKind::Coning => Motion::Coning {
+                omega: self.omega,
+                beta: self.beta_deg.to_radians(),
+            },
+            MotionKind::Replay => {
+                let Some(path) = &self.replay else {
+                    return Err(invalid("--replay", "--motion replay needs --replay FILE"));
+                };
+                let r = Replay::load(path).map_err(|error| ConfigError::Replay {
+                    path: path.clone(),
+                    error,
+                })?;
+                Motion::Replay(std::sync::Arc::new(r))
+            }
         })
     }
 }

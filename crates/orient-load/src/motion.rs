@@ -105,6 +105,75 @@ pub enum CsvError {
     TooFew,
 }
 
+/// The two CSV layouts a replay reads, with their columns (time, x, y, z).
+enum CsvLayout {
+    /// BROAD: `t_ns`, `gyr_x..z` in rad/s.
+    Broad([usize; 4]),
+    /// x-io: `Time (s)`, `Gyroscope X..Z (deg/s)`.
+    Xio([usize; 4]),
+}
+
+impl CsvLayout {
+    /// Recognises the layout by the header.
+    fn detect(headers: &csv::StringRecord) -> Result<Self, CsvError> {
+        let col = |name: &str| headers.iter().position(|h| h.eq_ignore_ascii_case(name));
+        if let (Some(t), Some(x), Some(y), Some(z)) =
+            (col("t_ns"), col("gyr_x"), col("gyr_y"), col("gyr_z"))
+        {
+            Ok(Self::Broad([t, x, y, z]))
+        } else if let (Some(t), Some(x), Some(y), Some(z)) = (
+            col("Time (s)"),
+            col("Gyroscope X (deg/s)"),
+            col("Gyroscope Y (deg/s)"),
+            col("Gyroscope Z (deg/s)"),
+        ) {
+            Ok(Self::Xio([t, x, y, z]))
+        } else {
+            Err(CsvError::Layout {
+                header: headers.iter().map(String::from).collect(),
+            })
+        }
+    }
+
+    /// One row's time (ns) and rate (rad/s); `None` for an x-io row whose
+    /// time is not a finite non-negative number (dropped).
+    fn read(&self, rec: &csv::StringRecord, row: usize) -> Result<Option<Sample>, CsvError> {
+        let num = |i: usize| -> Result<f64, CsvError> {
+            let s = rec.get(i).unwrap_or("");
+            s.parse::<f64>().map_err(|_| CsvError::NotANumber {
+                row,
+                what: "",
+                value: s.to_string(),
+            })
+        };
+        Ok(Some(match *self {
+            Self::Broad([t, x, y, z]) => {
+                let t = rec.get(t).unwrap_or("");
+                let t = t
+                    .parse::<u64>()
+                    .or_else(|_| t.parse::<f64>().map(|v| v.round() as u64))
+                    .map_err(|_| CsvError::NotANumber {
+                        row,
+                        what: "t_ns ",
+                        value: t.to_string(),
+                    })?;
+                (t, [num(x)?, num(y)?, num(z)?])
+            }
+            Self::Xio([t, x, y, z]) => {
+                let t = num(t)?;
+                if !(t.is_finite() && t >= 0.0) {
+                    return Ok(None);
+                }
+                let d = std::f64::consts::PI / 180.0;
+                (
+                    (t * 1e9).round() as u64,
+                    [num(x)? * d, num(y)? * d, num(z)? * d],
+                )
+            }
+        }))
+    }
+}
+
 impl Replay {
     /// Loads a BROAD CSV (`t_ns`, `gyr_x..z` in rad/s) or the x-io recording
     /// (`Time (s)`, `Gyroscope X..Z (deg/s)`), recognised by their headers.
@@ -112,67 +181,16 @@ impl Replay {
         let mut rdr = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
             .from_path(path)?;
-        let headers = rdr.headers()?.clone();
-        let col = |name: &str| headers.iter().position(|h| h.eq_ignore_ascii_case(name));
-        enum Layout {
-            Broad([usize; 4]),
-            Xio([usize; 4]),
-        }
-        let layout = if let (Some(t), Some(x), Some(y), Some(z)) =
-            (col("t_ns"), col("gyr_x"), col("gyr_y"), col("gyr_z"))
-        {
-            Layout::Broad([t, x, y, z])
-        } else if let (Some(t), Some(x), Some(y), Some(z)) = (
-            col("Time (s)"),
-            col("Gyroscope X (deg/s)"),
-            col("Gyroscope Y (deg/s)"),
-            col("Gyroscope Z (deg/s)"),
-        ) {
-            Layout::Xio([t, x, y, z])
-        } else {
-            return Err(CsvError::Layout {
-                header: headers.iter().map(String::from).collect(),
-            });
-        };
+        let layout = CsvLayout::detect(rdr.headers()?)?;
         let mut samples: Vec<Sample> = Vec::new();
         let mut dropped_rows = 0;
         let mut t_first: Option<u64> = None;
         for (line, rec) in rdr.records().enumerate() {
             let row = line + 2;
             let rec = rec.map_err(|source| CsvError::Row { row, source })?;
-            let num = |i: usize| -> Result<f64, CsvError> {
-                let s = rec.get(i).unwrap_or("");
-                s.parse::<f64>().map_err(|_| CsvError::NotANumber {
-                    row,
-                    what: "",
-                    value: s.to_string(),
-                })
-            };
-            let (t_ns, rate) = match layout {
-                Layout::Broad([t, x, y, z]) => {
-                    let t = rec.get(t).unwrap_or("");
-                    let t = t
-                        .parse::<u64>()
-                        .or_else(|_| t.parse::<f64>().map(|v| v.round() as u64))
-                        .map_err(|_| CsvError::NotANumber {
-                            row,
-                            what: "t_ns ",
-                            value: t.to_string(),
-                        })?;
-                    (t, [num(x)?, num(y)?, num(z)?])
-                }
-                Layout::Xio([t, x, y, z]) => {
-                    let t = num(t)?;
-                    if !(t.is_finite() && t >= 0.0) {
-                        dropped_rows += 1;
-                        continue;
-                    }
-                    let d = std::f64::consts::PI / 180.0;
-                    (
-                        (t * 1e9).round() as u64,
-                        [num(x)? * d, num(y)? * d, num(z)? * d],
-                    )
-                }
+            let Some((t_ns, rate)) = layout.read(&rec, row)? else {
+                dropped_rows += 1;
+                continue;
             };
             let t0 = *t_first.get_or_insert(t_ns);
             let Some(rel) = t_ns.checked_sub(t0) else {

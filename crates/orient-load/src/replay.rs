@@ -112,6 +112,21 @@ impl ReplayError {
     }
 }
 
+/// The daemon's refusal of one batch (a 4xx other than 401 and 403): noted
+/// in the stream's report and counted, and the replay goes on.
+#[derive(Debug)]
+struct Refused {
+    status: reqwest::StatusCode,
+    /// The answer's body (problem+json).
+    body: String,
+}
+
+impl std::fmt::Display for Refused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.status, self.body)
+    }
+}
+
 /// What happened to one replayed stream.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct StreamReport {
@@ -274,13 +289,13 @@ impl Daemon {
         }
     }
 
-    /// POSTs a batch; `Ok(Err(problem))` when the daemon refused it.
+    /// POSTs a batch; `Ok(Err(refused))` when the daemon refused it.
     fn post(
         &self,
         id: &str,
         content_type: &str,
         body: Vec<u8>,
-    ) -> Result<Result<IngestResponse, String>, ReplayError> {
+    ) -> Result<Result<IngestResponse, Refused>, ReplayError> {
         let resp = self
             .request(reqwest::Method::POST, &format!("/v1/streams/{id}/samples"))
             .header("content-type", content_type)
@@ -294,7 +309,7 @@ impl Daemon {
                 ReplayError::Daemon(format!("unexpected answer to a batch ({e}): {text}"))
             })
         } else if status.is_client_error() && status.as_u16() != 401 && status.as_u16() != 403 {
-            Ok(Err(format!("{status}: {text}")))
+            Ok(Err(Refused { status, body: text }))
         } else {
             Err(ReplayError::Daemon(format!(
                 "POST /v1/streams/{id}/samples answered {status}: {text}"
@@ -387,7 +402,7 @@ impl Live {
         }
     }
 
-    fn answered(&mut self, answer: Result<IngestResponse, String>, samples: usize) {
+    fn answered(&mut self, answer: Result<IngestResponse, Refused>, samples: usize) {
         match answer {
             Ok(a) => {
                 self.report.batches += 1;

@@ -158,6 +158,16 @@ impl Report {
     /// The summary table.
     pub fn table(&self) -> String {
         let mut o = String::new();
+        self.table_run(&mut o);
+        self.table_counts(&mut o);
+        self.table_latencies(&mut o);
+        self.table_machine(&mut o);
+        self.table_correctness(&mut o);
+        o
+    }
+
+    /// The run: what was sent how, for how long.
+    fn table_run(&self, o: &mut String) {
         let c = &self.config;
         let _ = writeln!(
             o,
@@ -180,6 +190,10 @@ impl Report {
             c.integrator,
             c.daemon_integrator
         );
+    }
+
+    /// Samples and requests, totals and rates, rejections by reason.
+    fn table_counts(&self, o: &mut String) {
         let s = &self.samples;
         let r = &self.requests;
         let _ = writeln!(o);
@@ -208,6 +222,10 @@ impl Report {
         for (k, v) in &self.rejected_by_reason {
             let _ = writeln!(o, "    rejected {k:<20}{v:>12}");
         }
+    }
+
+    /// Request latency and freshness percentiles.
+    fn table_latencies(&self, o: &mut String) {
         let _ = writeln!(o);
         let _ = writeln!(
             o,
@@ -227,6 +245,10 @@ impl Report {
         }
         row("freshness (sent->visible)", &self.freshness_us);
         let _ = writeln!(o);
+    }
+
+    /// The daemon's own counters and the harness's CPU.
+    fn table_machine(&self, o: &mut String) {
         if let Some(d) = &self.daemon {
             let _ = writeln!(
                 o,
@@ -250,6 +272,10 @@ impl Report {
             cpu.machine_busy_fraction * 100.0,
             cpu.cpus
         );
+    }
+
+    /// The correctness verdict and its failures.
+    fn table_correctness(&self, o: &mut String) {
         let k = &self.correctness;
         let _ = writeln!(o);
         let _ = writeln!(
@@ -281,6 +307,5 @@ impl Report {
                 let _ = writeln!(o, "    FAIL {}: {f}", s.stream);
             }
         }
-        o
     }
 }

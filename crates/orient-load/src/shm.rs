@@ -388,33 +388,7 @@ impl Ports {
                     Err(mpsc::TryRecvError::Disconnected) => open = false,
                 }
             }
-            // Publish what is queued, one batch per publish; keep what the
-            // daemon could not take (send() = 0) for the next round.
-            let mut published = 0;
-            let mut undelivered = Vec::new();
-            for c in queue.drain(..) {
-                seq += 1;
-                match send(&self.publisher, c.shm_key, seq, &c.samples) {
-                    Ok(true) => {
-                        published += 1;
-                        inflight.insert(
-                            seq,
-                            InFlight {
-                                shm_key: c.shm_key,
-                                reply: c.reply,
-                                deadline: Instant::now() + timeout,
-                            },
-                        );
-                    }
-                    Ok(false) => undelivered.push(c),
-                    Err(e) => {
-                        let _ = c.reply.send(BatchOutcome::Unknown {
-                            error: format!("shm: publishing: {e}"),
-                        });
-                    }
-                }
-            }
-            queue = undelivered;
+            let published = self.publish(&mut queue, &mut inflight, &mut seq, timeout);
             if published > 0 {
                 let _ = self.notifier.notify();
             }
@@ -426,33 +400,82 @@ impl Ports {
                     std::thread::sleep(RETRY);
                 }
             }
-            loop {
-                match self.results.receive() {
-                    Ok(Some(r)) => {
-                        if let Some(f) = inflight.get(&r.batch_seq)
-                            && f.shm_key == r.shm_key
-                            && let Some(f) = inflight.remove(&r.batch_seq)
-                        {
-                            let _ = f.reply.send(outcome(&r));
-                        }
-                    }
-                    Ok(None) => break,
-                    Err(_) => break,
+            self.collect_results(&mut inflight);
+            expire(&mut inflight);
+        }
+    }
+
+    /// Publishes what is queued, one batch per publish, and returns how many
+    /// went out; what the daemon could not take stays queued.
+    fn publish(
+        &self,
+        queue: &mut Vec<Cmd>,
+        inflight: &mut HashMap<u64, InFlight>,
+        seq: &mut u64,
+        timeout: Duration,
+    ) -> usize {
+        // Publish what is queued, one batch per publish; keep what the
+        // daemon could not take (send() = 0) for the next round.
+        let mut published = 0;
+        let mut undelivered = Vec::new();
+        for c in queue.drain(..) {
+            *seq += 1;
+            match send(&self.publisher, c.shm_key, *seq, &c.samples) {
+                Ok(true) => {
+                    published += 1;
+                    inflight.insert(
+                        *seq,
+                        InFlight {
+                            shm_key: c.shm_key,
+                            reply: c.reply,
+                            deadline: Instant::now() + timeout,
+                        },
+                    );
                 }
-            }
-            let now = Instant::now();
-            let expired: Vec<u64> = inflight
-                .iter()
-                .filter(|(_, f)| now >= f.deadline)
-                .map(|(s, _)| *s)
-                .collect();
-            for s in expired {
-                if let Some(f) = inflight.remove(&s) {
-                    let _ = f.reply.send(BatchOutcome::Unknown {
-                        error: "timeout: no shm result for the batch".into(),
+                Ok(false) => undelivered.push(c),
+                Err(e) => {
+                    let _ = c.reply.send(BatchOutcome::Unknown {
+                        error: format!("shm: publishing: {e}"),
                     });
                 }
             }
+        }
+        *queue = undelivered;
+        published
+    }
+
+    /// Answers the in-flight batches whose results have arrived.
+    fn collect_results(&self, inflight: &mut HashMap<u64, InFlight>) {
+        loop {
+            match self.results.receive() {
+                Ok(Some(r)) => {
+                    if let Some(f) = inflight.get(&r.batch_seq)
+                        && f.shm_key == r.shm_key
+                        && let Some(f) = inflight.remove(&r.batch_seq)
+                    {
+                        let _ = f.reply.send(outcome(&r));
+                    }
+                }
+                Ok(None) => break,
+                Err(_) => break,
+            }
+        }
+    }
+}
+
+/// Expires the in-flight batches past their deadline.
+fn expire(inflight: &mut HashMap<u64, InFlight>) {
+    let now = Instant::now();
+    let expired: Vec<u64> = inflight
+        .iter()
+        .filter(|(_, f)| now >= f.deadline)
+        .map(|(s, _)| *s)
+        .collect();
+    for s in expired {
+        if let Some(f) = inflight.remove(&s) {
+            let _ = f.reply.send(BatchOutcome::Unknown {
+                error: "timeout: no shm result for the batch".into(),
+            });
         }
     }
 }

@@ -273,39 +273,7 @@ pub fn check(
         [0.0, 0.0, 0.0, 1.0]
     };
     let expect = |q: Quat| crate::motion::qmul(q, skew);
-    if observed.samples < l.accepted {
-        failures.push(format!(
-            "missing samples: the daemon has {} but acknowledged {}",
-            observed.samples, l.accepted
-        ));
-    } else if observed.samples > l.accepted {
-        failures.push(format!(
-            "extra samples (applied twice, or another writer): the daemon has {} but acknowledged {}",
-            observed.samples, l.accepted
-        ));
-    }
-    if observed.t_ns != l.last_t_ns {
-        failures.push(format!(
-            "newest t_ns is {:?}, the last acknowledged sample is {:?}",
-            observed.t_ns, l.last_t_ns
-        ));
-    }
-    if let Some((acc, rej)) = observed.counters
-        && l.created
-    {
-        if acc != l.accepted {
-            failures.push(format!(
-                "counters.accepted {acc} != acknowledged {}",
-                l.accepted
-            ));
-        }
-        if rej != l.rejected {
-            failures.push(format!(
-                "counters.rejected {rej} != rejected {}",
-                l.rejected
-            ));
-        }
-    }
+    check_counts(l, observed, &mut failures);
     let reference = expect(orient_core::quat::to_xyzw(&l.reference.attitude()));
     let reference_error_rad = crate::motion::angle_between(observed.quaternion, reference);
     if reference_error_rad.is_nan() || reference_error_rad > REFERENCE_TOLERANCE_RAD {
@@ -340,6 +308,43 @@ pub fn check(
         tolerance_rad: tol.filter(|_| truth_error_rad.is_some()),
         steps: l.steps,
         failures,
+    }
+}
+
+/// The daemon's sample count, newest time and counters against the ledger.
+fn check_counts(l: &Ledger, observed: &Observed, failures: &mut Vec<String>) {
+    if observed.samples < l.accepted {
+        failures.push(format!(
+            "missing samples: the daemon has {} but acknowledged {}",
+            observed.samples, l.accepted
+        ));
+    } else if observed.samples > l.accepted {
+        failures.push(format!(
+            "extra samples (applied twice, or another writer): the daemon has {} but acknowledged {}",
+            observed.samples, l.accepted
+        ));
+    }
+    if observed.t_ns != l.last_t_ns {
+        failures.push(format!(
+            "newest t_ns is {:?}, the last acknowledged sample is {:?}",
+            observed.t_ns, l.last_t_ns
+        ));
+    }
+    if let Some((acc, rej)) = observed.counters
+        && l.created
+    {
+        if acc != l.accepted {
+            failures.push(format!(
+                "counters.accepted {acc} != acknowledged {}",
+                l.accepted
+            ));
+        }
+        if rej != l.rejected {
+            failures.push(format!(
+                "counters.rejected {rej} != rejected {}",
+                l.rejected
+            ));
+        }
     }
 }
 
