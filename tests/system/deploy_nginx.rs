@@ -112,28 +112,24 @@ fn start_nginx(nginx: &Path, prefix: &Path, upstreams: &[String]) -> (Nginx, Str
         );
         let conf = prefix.join("conf/nginx.conf");
         std::fs::write(&conf, main_conf).expect("write nginx.conf");
-        let test = Command::new(nginx)
-            .arg("-t")
-            .arg("-c")
-            .arg(&conf)
-            .arg("-p")
-            .arg(prefix)
-            .arg("-e")
-            .arg(prefix.join("logs/error.log"))
-            .output()
-            .expect("nginx -t");
+        // nginx on the rendered config, its prefix and error log.
+        let nginx_with_conf = || {
+            let mut c = Command::new(nginx);
+            c.arg("-c")
+                .arg(&conf)
+                .arg("-p")
+                .arg(prefix)
+                .arg("-e")
+                .arg(prefix.join("logs/error.log"));
+            c
+        };
+        let test = nginx_with_conf().arg("-t").output().expect("nginx -t");
         assert!(
             test.status.success(),
             "nginx rejects the rendered template: {}",
             String::from_utf8_lossy(&test.stderr)
         );
-        let child = Command::new(nginx)
-            .arg("-c")
-            .arg(&conf)
-            .arg("-p")
-            .arg(prefix)
-            .arg("-e")
-            .arg(prefix.join("logs/error.log"))
+        let child = nginx_with_conf()
             .args(["-g", "daemon off;"])
             .stdin(Stdio::null())
             .spawn()
