@@ -41,6 +41,9 @@ fn http_updates_come_out_on_the_all_streams_service_of_the_configured_iceoryx2()
         .create()
         .unwrap();
     // Under iceoryx2's default root and prefix the services do not exist.
+    // (The default node creates that prefix's one /dev/shm segment if no
+    // other process has; the guard removes it again then, not otherwise.)
+    let _default_segment = NewShmFiles::since_now("iox2_");
     let default_node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
@@ -148,4 +151,41 @@ fn http_updates_come_out_on_the_all_streams_service_of_the_configured_iceoryx2()
     assert!(d.sigterm().success());
     drop(node);
     drop(default_node);
+}
+
+/// Removes, when dropped, the `/dev/shm` files with a prefix that did not
+/// exist when it was made (so a test leaves nothing behind, and never
+/// removes another process's file that was there before).
+struct NewShmFiles {
+    prefix: &'static str,
+    before: Vec<std::ffi::OsString>,
+}
+
+impl NewShmFiles {
+    fn since_now(prefix: &'static str) -> Self {
+        Self {
+            prefix,
+            before: Self::list(prefix),
+        }
+    }
+
+    fn list(prefix: &str) -> Vec<std::ffi::OsString> {
+        std::fs::read_dir("/dev/shm")
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.file_name())
+            .filter(|n| n.to_string_lossy().starts_with(prefix))
+            .collect()
+    }
+}
+
+impl Drop for NewShmFiles {
+    fn drop(&mut self) {
+        for n in Self::list(self.prefix) {
+            if !self.before.contains(&n) {
+                let _ = std::fs::remove_file(std::path::Path::new("/dev/shm").join(n));
+            }
+        }
+    }
 }
