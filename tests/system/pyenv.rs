@@ -1,8 +1,9 @@
-//! Python venvs made by the tests themselves under the target dir: one with
-//! the MCAP reader and writer (PyPI `mcap`, `mcap-ros2-support`, `protobuf`),
-//! and [`venv`] for any other pinned set (schemathesis). If pip cannot
-//! install them, the tests that need them fail when `CI` is set and print
-//! SKIPPED otherwise.
+//! Python venvs made by the tests themselves under the target dir, all by
+//! [`venv`] (one lock: one venv is made at a time): the MCAP reader and
+//! writer (PyPI `mcap`, `mcap-ros2-support`, `protobuf`), the iceoryx2
+//! binding, and the other pinned sets (schemathesis, Selenium for the
+//! dashboard, the deploy validators). If pip cannot install them, the tests
+//! that need them fail when `CI` is set and print SKIPPED otherwise.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
