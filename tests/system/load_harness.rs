@@ -3,21 +3,22 @@
 //! whose correctness check must pass, and deliberately wrong expectations (a
 //! skewed truth, an integrator mismatch) and refused access that must fail.
 //! Each test starts its own daemon (`--durability none`, its own data dir,
-//! 127.0.0.1:0; `--no-shm`, or for the shared-memory runs a per-test
-//! `--shm-prefix`) and stops it with SIGTERM. No test asserts a speed.
+//! 127.0.0.1:0; `--no-shm`, or for the shared-memory runs an iceoryx2 world
+//! of the test's own) and stops it with SIGTERM. No test asserts a speed.
 
 use crate::support::{self, shared_data};
 
 use clap::Parser;
 use orient_load::{Args, LoadError, Report};
+use orient_testkit::shm::ShmWorld;
 use serde_json::Value;
 
 struct Daemon {
     /// Dropped (killed) after `Drop::drop` has stopped it gracefully.
     proc: support::Orientd,
     url: String,
-    /// The `--shm-prefix` when shared memory is on.
-    shm_prefix: Option<String>,
+    /// The test's own iceoryx2 world when shared memory is on.
+    shm: Option<ShmWorld>,
     _dir: tempfile::TempDir,
 }
 
@@ -26,19 +27,20 @@ impl Daemon {
         Self::start_with(None, extra)
     }
 
-    /// A daemon with shared memory on, under a prefix no other test (or
-    /// process) uses. The daemon has no iceoryx2 root/prefix flags, so the
-    /// service prefix is what isolates the tests (proto/shm.md).
+    /// A daemon with shared memory on, in an iceoryx2 world of the test's
+    /// own (root, file prefix and service prefix), which the harness is
+    /// given too: no other test or process meets it, and nothing of it is
+    /// left in `/dev/shm`.
     fn start_shm(tag: &str, extra: &[&str]) -> Daemon {
-        let prefix = format!("orient-load-test-{}-{tag}", std::process::id());
-        Self::start_with(Some(prefix), extra)
+        Self::start_with(Some(ShmWorld::new(&format!("load-{tag}"))), extra)
     }
 
-    fn start_with(shm_prefix: Option<String>, extra: &[&str]) -> Daemon {
+    fn start_with(shm: Option<ShmWorld>, extra: &[&str]) -> Daemon {
         let dir = tempfile::tempdir().expect("tempdir");
-        let mut args: Vec<&str> = match &shm_prefix {
+        let world_args = shm.as_ref().map(ShmWorld::args).unwrap_or_default();
+        let mut args: Vec<&str> = match &shm {
             None => vec!["--no-shm"],
-            Some(p) => vec!["--shm-prefix", p.as_str()],
+            Some(_) => world_args.iter().map(String::as_str).collect(),
         };
         args.extend(["--durability", "none"]);
         args.extend_from_slice(extra);
@@ -46,7 +48,7 @@ impl Daemon {
         Daemon {
             url: proc.base(),
             proc,
-            shm_prefix,
+            shm,
             _dir: dir,
         }
     }
@@ -77,12 +79,16 @@ async fn harness(d: &Daemon, args: &[&str]) -> (Result<Report, LoadError>, Optio
     .map(|s| s.to_string())
     .collect();
     v.push(json.display().to_string());
-    if let Some(p) = &d.shm_prefix {
+    if let Some(w) = &d.shm {
         v.extend([
             "--transport".into(),
             "shm".into(),
             "--shm-prefix".into(),
-            p.clone(),
+            w.prefix.clone(),
+            "--iox-root".into(),
+            format!("{}/", w.root.display()),
+            "--iox-prefix".into(),
+            w.iox_prefix.clone(),
         ]);
     }
     v.extend(args.iter().map(|s| s.to_string()));

@@ -238,7 +238,8 @@ async fn read_body(st: &AppState, headers: &HeaderMap, body: Body) -> Result<Byt
 /// A sample route's body (`POST /v1/streams/{id}/samples`, `POST
 /// /v1/samples`): its media type checked first (415), then read within the
 /// size limit (413). It never rejects by itself: the handler sees the
-/// outcome, so that a refused request is timed and counted like any other;
+/// outcome and decides what a refusal costs (`post_samples` times and
+/// counts it; `post_multi` answers it as it did before the extractor);
 /// `started` is when the request reached the route.
 struct SentBody {
     started: Instant,

@@ -673,22 +673,31 @@ mod tests {
         fn encode_batch_writes_prosts_bytes(
             rows in proptest::collection::vec(
                 (
-                    proptest::num::u64::ANY,
+                    // Short and long varints alike.
+                    proptest::prop_oneof![0..128u64, proptest::num::u64::ANY],
                     proptest::array::uniform3(proptest::num::f64::ANY),
                     proptest::option::of(proptest::array::uniform3(proptest::num::f64::ANY)),
                     proptest::option::of(proptest::array::uniform3(proptest::num::f64::ANY)),
                 ),
-                0..40,
+                // Past 128 samples the index varints take two bytes.
+                0..300,
             ),
-            acc_on_all in proptest::bool::ANY,
+            // Each column on all, on none, or on the samples drawn so.
+            acc_on in 0..3u8,
+            mag_on in 0..3u8,
         ) {
+            let column = |on: u8, v: Option<[f64; 3]>| match on {
+                0 => None,
+                1 => Some(v.unwrap_or([1.0, 2.0, 3.0])),
+                _ => v,
+            };
             let samples: Vec<Sample> = rows
                 .iter()
                 .map(|&(t_ns, gyro, acc, mag)| Sample {
                     t_ns,
                     gyro,
-                    acc: if acc_on_all { Some(acc.unwrap_or([1.0, 2.0, 3.0])) } else { acc },
-                    mag,
+                    acc: column(acc_on, acc),
+                    mag: column(mag_on, mag),
                 })
                 .collect();
             let json: Vec<_> = samples.iter().map(crate::convert::sample_json).collect();
