@@ -2,7 +2,7 @@
 //! streams, on one thread and on two threads (each owning half the streams).
 //! Samples are at 1 kHz with `history_s = 1`, so every stream keeps ~1,000
 //! history entries (≈ 640 MB for all 10,000) — the steady state of a fleet,
-//! reached by two untimed batches per stream before measuring.
+//! reached by four untimed batches per stream before measuring.
 //! A third case feeds 10,000 `marg` streams gyro+acc+mag samples of a body
 //! turning once a second about a tilted axis (gravity and a field seen in the
 //! body frame), on one thread: the estimator's cost next to the gyro case.
@@ -44,9 +44,12 @@ fn fleet(raw: RawStreamConfig, template: fn() -> Vec<Sample>) -> Fleet {
         ids,
         next_t: vec![0; STREAMS],
     };
-    // Steady state before measuring: two batches per stream fill each history
-    // ring to its 1 s (so the timed loop measures ingest, not page faults of
-    // first-time allocation).
+    // Steady state before measuring (so the timed loop measures ingest, not
+    // page faults of first-time allocation): two batches per stream fill each
+    // history ring to its 1 s, which grows its capacity to 2 s; two more let
+    // the ring's head pass over all of that capacity, so every page of it has
+    // been touched (with two, a third of a 25 s run still faulted pages in:
+    // `clear_page_erms` under `History::push`, 3.5 % of a `marg` profile).
     let mut buf = template();
     let mut cursor = 0;
     let ids = f.ids.clone();
@@ -55,7 +58,7 @@ fn fleet(raw: RawStreamConfig, template: fn() -> Vec<Sample>) -> Fleet {
         &ids,
         &mut f.next_t,
         &mut buf,
-        2 * STREAMS as u64,
+        4 * STREAMS as u64,
         &mut cursor,
     );
     f
