@@ -18,6 +18,7 @@ use orient_wire::shm::{
     Attitude, EstimatedAttitude, GyroBatchHeader, GyroSample, IngestResult, SAMPLE_HAS_ACC,
     SAMPLE_HAS_MAG, SensorSample, ServiceNames,
 };
+use std::fmt::Debug;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -366,37 +367,38 @@ impl GyroClient {
     }
 }
 
-/// An attitude subscriber for one stream, with its event listener.
-pub struct AttitudeClient {
+/// A subscriber with its event listener, on one of the daemon's services.
+pub struct Listening<T: Debug + ZeroCopySend + Copy + 'static> {
     /// The client's node.
     pub node: Node<ipc::Service>,
     /// The subscriber.
-    pub subscriber: Subscriber<ipc::Service, Attitude, ()>,
+    pub subscriber: Subscriber<ipc::Service, T, ()>,
     /// Its event listener.
     pub listener: Listener<ipc::Service>,
 }
 
-impl AttitudeClient {
-    /// Opens the stream's services, retrying until the daemon created them.
-    pub fn new(world: &ShmWorld, shm_key: u64) -> Self {
-        let node = node(world, "test-attitude-client");
-        let name = ServiceName::new(&world.names().attitude(shm_key)).unwrap();
-        // Listener first, so the wake that follows the history handover finds it.
-        let listener = eventually("the attitude event service", || {
+impl<T: Debug + ZeroCopySend + Copy + 'static> Listening<T> {
+    /// Opens `service` (`what` names it in errors), retrying until the
+    /// daemon created it; the listener first, so the wake that follows the
+    /// history handover finds it.
+    pub fn open(world: &ShmWorld, node_name: &str, service: &str, what: &str) -> Self {
+        let node = node(world, node_name);
+        let name = ServiceName::new(service).unwrap();
+        let listener = eventually(&format!("the {what} event service"), || {
             node.service_builder(&name).event().open().ok()
         })
         .listener_builder()
         .create()
-        .expect("attitude listener");
-        let subscriber = eventually("the attitude service", || {
+        .expect("listener");
+        let subscriber = eventually(&format!("the {what} service"), || {
             node.service_builder(&name)
-                .publish_subscribe::<Attitude>()
+                .publish_subscribe::<T>()
                 .open()
                 .ok()
         })
         .subscriber_builder()
         .create()
-        .expect("attitude subscriber");
+        .expect("subscriber");
         Self {
             node,
             subscriber,
@@ -405,29 +407,63 @@ impl AttitudeClient {
     }
 
     /// Everything buffered now.
-    pub fn drain(&self) -> Vec<Attitude> {
+    pub fn drain(&self) -> Vec<T> {
         let mut v = Vec::new();
-        while let Some(a) = self.subscriber.receive().expect("receive attitude") {
-            v.push(*a);
+        while let Some(m) = self.subscriber.receive().expect("receive") {
+            v.push(*m);
         }
         v
     }
 
-    /// Waits (on the event, not polling) until an attitude satisfying `f` arrives.
-    pub fn wait_for(&self, what: &str, mut f: impl FnMut(&Attitude) -> bool) -> Attitude {
+    /// Waits on the event until `done` holds for everything received so far
+    /// (passed in arrival order); returns it all.
+    pub fn collect_until(&self, what: &str, mut done: impl FnMut(&[T]) -> bool) -> Vec<T> {
         let start = Instant::now();
+        let mut all = Vec::new();
         loop {
-            for a in self.drain() {
-                if f(&a) {
-                    return a;
-                }
+            all.extend(self.drain());
+            if done(&all) {
+                return all;
             }
             assert!(start.elapsed() < TIMEOUT, "timed out waiting for {what}");
             let _ = self
                 .listener
                 .timed_wait(|_| {}, Duration::from_millis(200))
-                .expect("wait on the attitude event");
+                .expect("wait on the event");
         }
+    }
+
+    /// Waits (on the event, not polling) until a message satisfying `f`
+    /// arrives; returns the first such (what came before it is dropped).
+    pub fn wait_for(&self, what: &str, mut f: impl FnMut(&T) -> bool) -> T {
+        let mut found = None;
+        self.collect_until(what, |all| {
+            found = all.iter().find(|m| f(m)).copied();
+            found.is_some()
+        });
+        found.expect("collect_until returns once found")
+    }
+}
+
+/// An attitude subscriber for one stream (`{prefix}/v1/attitude/{key}`).
+pub struct AttitudeClient(Listening<Attitude>);
+
+impl AttitudeClient {
+    /// Opens the stream's services, retrying until the daemon created them.
+    pub fn new(world: &ShmWorld, shm_key: u64) -> Self {
+        Self(Listening::open(
+            world,
+            "test-attitude-client",
+            &world.names().attitude(shm_key),
+            "attitude",
+        ))
+    }
+}
+
+impl std::ops::Deref for AttitudeClient {
+    type Target = Listening<Attitude>;
+    fn deref(&self) -> &Listening<Attitude> {
+        &self.0
     }
 }
 
@@ -491,127 +527,47 @@ pub fn body_config() -> RawStreamConfig {
     }
 }
 
-/// A subscriber on `{prefix}/v1/attitudes` (every stream's updates), with its
-/// event listener.
-pub struct AllClient {
-    /// The client's node.
-    pub node: Node<ipc::Service>,
-    /// The subscriber.
-    pub subscriber: Subscriber<ipc::Service, Attitude, ()>,
-    /// Its event listener.
-    pub listener: Listener<ipc::Service>,
-}
+/// A subscriber on `{prefix}/v1/attitudes` (every stream's updates).
+pub struct AllClient(Listening<Attitude>);
 
 impl AllClient {
     /// Opens the service (the daemon creates it at start).
     pub fn new(world: &ShmWorld) -> Self {
-        let node = node(world, "test-all-client");
-        let name = ServiceName::new(&world.names().attitudes()).unwrap();
-        let listener = node
-            .service_builder(&name)
-            .event()
-            .open()
-            .expect("open the attitudes event service")
-            .listener_builder()
-            .create()
-            .expect("attitudes listener");
-        let subscriber = node
-            .service_builder(&name)
-            .publish_subscribe::<Attitude>()
-            .open()
-            .expect("open the attitudes service")
-            .subscriber_builder()
-            .create()
-            .expect("attitudes subscriber");
-        Self {
-            node,
-            subscriber,
-            listener,
-        }
+        Self(Listening::open(
+            world,
+            "test-all-client",
+            &world.names().attitudes(),
+            "attitudes",
+        ))
     }
+}
 
-    /// Waits on the event until `done` holds for everything received so far
-    /// (passed in arrival order); returns it all.
-    pub fn collect_until(
-        &self,
-        what: &str,
-        mut done: impl FnMut(&[Attitude]) -> bool,
-    ) -> Vec<Attitude> {
-        let start = Instant::now();
-        let mut all = Vec::new();
-        loop {
-            while let Some(a) = self.subscriber.receive().expect("receive attitude") {
-                all.push(*a);
-            }
-            if done(&all) {
-                return all;
-            }
-            assert!(start.elapsed() < TIMEOUT, "timed out waiting for {what}");
-            let _ = self
-                .listener
-                .timed_wait(|_| {}, Duration::from_millis(200))
-                .expect("wait on the attitudes event");
-        }
+impl std::ops::Deref for AllClient {
+    type Target = Listening<Attitude>;
+    fn deref(&self) -> &Listening<Attitude> {
+        &self.0
     }
 }
 
 /// A subscriber on `{prefix}/v1/estimates` (v1.1: every stream's updates
-/// with their estimate), with its event listener.
-pub struct EstimatesClient {
-    /// The client's node.
-    pub node: Node<ipc::Service>,
-    /// The subscriber.
-    pub subscriber: Subscriber<ipc::Service, EstimatedAttitude, ()>,
-    /// Its event listener.
-    pub listener: Listener<ipc::Service>,
-}
+/// with their estimate).
+pub struct EstimatesClient(Listening<EstimatedAttitude>);
 
 impl EstimatesClient {
     /// Opens the service (the daemon creates it at start).
     pub fn new(world: &ShmWorld) -> Self {
-        let node = node(world, "test-estimates-client");
-        let name = ServiceName::new(&world.names().estimates()).unwrap();
-        let listener = node
-            .service_builder(&name)
-            .event()
-            .open()
-            .expect("open the estimates event service")
-            .listener_builder()
-            .create()
-            .expect("estimates listener");
-        let subscriber = node
-            .service_builder(&name)
-            .publish_subscribe::<EstimatedAttitude>()
-            .open()
-            .expect("open the estimates service")
-            .subscriber_builder()
-            .create()
-            .expect("estimates subscriber");
-        Self {
-            node,
-            subscriber,
-            listener,
-        }
+        Self(Listening::open(
+            world,
+            "test-estimates-client",
+            &world.names().estimates(),
+            "estimates",
+        ))
     }
+}
 
-    /// Waits (on the event) until a message satisfying `f` arrives.
-    pub fn wait_for(
-        &self,
-        what: &str,
-        mut f: impl FnMut(&EstimatedAttitude) -> bool,
-    ) -> EstimatedAttitude {
-        let start = Instant::now();
-        loop {
-            while let Some(e) = self.subscriber.receive().expect("receive an estimate") {
-                if f(&e) {
-                    return *e;
-                }
-            }
-            assert!(start.elapsed() < TIMEOUT, "timed out waiting for {what}");
-            let _ = self
-                .listener
-                .timed_wait(|_| {}, Duration::from_millis(200))
-                .expect("wait on the estimates event");
-        }
+impl std::ops::Deref for EstimatesClient {
+    type Target = Listening<EstimatedAttitude>;
+    fn deref(&self) -> &Listening<EstimatedAttitude> {
+        &self.0
     }
 }
