@@ -250,54 +250,50 @@ pub fn sensor_sample(s: &Sample) -> SensorSample {
     }
 }
 
+/// A publisher of sample batches (`[T]` with the batch header) on `service`,
+/// with its notifier; `what` names the service in errors.
+fn batch_publisher<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<ipc::Service>,
+    service: &str,
+    max_batch: usize,
+    what: &str,
+) -> (
+    Publisher<ipc::Service, [T], GyroBatchHeader>,
+    Notifier<ipc::Service>,
+) {
+    let name = ServiceName::new(service).unwrap();
+    let publisher = node
+        .service_builder(&name)
+        .publish_subscribe::<[T]>()
+        .user_header::<GyroBatchHeader>()
+        .open()
+        .unwrap_or_else(|e| panic!("open the {what} service (is the daemon up?): {e:?}"))
+        .publisher_builder()
+        .initial_max_slice_len(max_batch)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .backpressure_strategy(BackpressureStrategy::DiscardData)
+        .create()
+        .unwrap_or_else(|e| panic!("{what} publisher: {e:?}"));
+    let notifier = node
+        .service_builder(&name)
+        .event()
+        .open()
+        .unwrap_or_else(|e| panic!("open the {what} event service: {e:?}"))
+        .notifier_builder()
+        .create()
+        .unwrap_or_else(|e| panic!("{what} notifier: {e:?}"));
+    (publisher, notifier)
+}
+
 impl GyroClient {
     /// Opens the daemon's ingest services for batches of up to `max_batch` samples.
     pub fn new(world: &ShmWorld, max_batch: usize) -> Self {
         let node = node(world, "test-gyro-client");
         let names = world.names();
-        let gyro = ServiceName::new(&names.gyro()).unwrap();
         // open(), not create: the daemon owns the services and their settings.
-        let publisher = node
-            .service_builder(&gyro)
-            .publish_subscribe::<[GyroSample]>()
-            .user_header::<GyroBatchHeader>()
-            .open()
-            .expect("open gyro service (is the daemon up?)")
-            .publisher_builder()
-            .initial_max_slice_len(max_batch)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .expect("gyro publisher");
-        let notifier = node
-            .service_builder(&gyro)
-            .event()
-            .open()
-            .expect("open gyro event service")
-            .notifier_builder()
-            .create()
-            .expect("gyro notifier");
-        let samples = ServiceName::new(&names.samples()).unwrap();
-        let sensor = node
-            .service_builder(&samples)
-            .publish_subscribe::<[SensorSample]>()
-            .user_header::<GyroBatchHeader>()
-            .open()
-            .expect("open the samples service")
-            .publisher_builder()
-            .initial_max_slice_len(max_batch)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .expect("samples publisher");
-        let sensor_notifier = node
-            .service_builder(&samples)
-            .event()
-            .open()
-            .expect("open the samples event service")
-            .notifier_builder()
-            .create()
-            .expect("samples notifier");
+        let (publisher, notifier) = batch_publisher(&node, &names.gyro(), max_batch, "gyro");
+        let (sensor, sensor_notifier) =
+            batch_publisher(&node, &names.samples(), max_batch, "samples");
         let results = node
             .service_builder(&ServiceName::new(&names.results()).unwrap())
             .publish_subscribe::<IngestResult>()
