@@ -41,9 +41,11 @@ fn http_updates_come_out_on_the_all_streams_service_of_the_configured_iceoryx2()
         .create()
         .unwrap();
     // Under iceoryx2's default root and prefix the services do not exist.
-    // (The default node creates that prefix's one /dev/shm segment if no
-    // other process has; the guard removes it again then, not otherwise.)
+    // (The default node creates that prefix's one /dev/shm segment and the
+    // default root's directories if no other process has; the guards remove
+    // them again then, not otherwise.)
     let _default_segment = NewShmFiles::since_now("iox2_");
+    let _default_root = EmptyDirsIfNew::at("/tmp/iceoryx2", &["nodes", "services"]);
     let default_node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
@@ -186,6 +188,35 @@ impl Drop for NewShmFiles {
             if !self.before.contains(&n) {
                 let _ = std::fs::remove_file(std::path::Path::new("/dev/shm").join(n));
             }
+        }
+    }
+}
+
+/// Removes, when dropped, a directory and the named subdirectories that did
+/// not exist when it was made, as far as they are empty (`remove_dir` never
+/// removes anything another process put there).
+struct EmptyDirsIfNew {
+    root: Option<std::path::PathBuf>,
+    subdirs: &'static [&'static str],
+}
+
+impl EmptyDirsIfNew {
+    fn at(root: &str, subdirs: &'static [&'static str]) -> Self {
+        let root = std::path::PathBuf::from(root);
+        Self {
+            root: (!root.exists()).then_some(root),
+            subdirs,
+        }
+    }
+}
+
+impl Drop for EmptyDirsIfNew {
+    fn drop(&mut self) {
+        if let Some(root) = &self.root {
+            for d in self.subdirs {
+                let _ = std::fs::remove_dir(root.join(d));
+            }
+            let _ = std::fs::remove_dir(root);
         }
     }
 }
