@@ -23,6 +23,7 @@
 use crate::live;
 use mcap::records::MessageHeader;
 use orient_engine::{AttitudeView, Sample, Sink, StreamConfig, Update};
+use orient_wire::json::SampleJson;
 use orient_wire::pb;
 use parking_lot::Mutex;
 use prometheus_client::metrics::counter::Counter;
@@ -410,7 +411,9 @@ impl Writer {
         attitude: AttitudeView,
     ) -> anyhow::Result<()> {
         let channel = self.channels(id, incarnation)?.samples;
-        encode_batch(samples, &mut self.scratch);
+        self.scratch.clear();
+        prost::Message::encode(&batch_pb(samples), &mut self.scratch)
+            .expect("a Vec grows to any message");
         let f = self.file.as_mut().expect("channels() opened it");
         write_message(f, channel, &self.scratch, &self.stats)?;
         let ch = self.streams.get_mut(id).expect("channels() added it");
@@ -517,64 +520,11 @@ fn write_message(
     Ok(())
 }
 
-/// Encodes an accepted batch into `buf` (cleared first) as the protobuf
-/// `SampleBatch` (packed columns, with the acc/mag columns of the samples
-/// that carry them): the bytes prost writes for
-/// `orient_wire::samples::json_to_pb` of the batch (unit test), without the
-/// intermediate messages, in one pass per column.
-fn encode_batch(samples: &[Sample], buf: &mut Vec<u8>) {
-    use prost::encoding::{WireType, encode_key, encode_varint, encoded_len_varint};
-    buf.clear();
-    if samples.is_empty() {
-        return;
-    }
-    let t_len: usize = samples.iter().map(|s| encoded_len_varint(s.t_ns)).sum();
-    buf.reserve(t_len + samples.len() * 24 + 16);
-    encode_key(1, WireType::LengthDelimited, buf);
-    encode_varint(t_len as u64, buf);
-    for s in samples {
-        encode_varint(s.t_ns, buf);
-    }
-    encode_key(2, WireType::LengthDelimited, buf);
-    encode_varint((samples.len() * 24) as u64, buf);
-    for s in samples {
-        for v in s.gyro {
-            buf.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-    encode_column(samples, |s| s.acc, (3, 4), buf);
-    encode_column(samples, |s| s.mag, (5, 6), buf);
-}
-
-/// Appends one optional column (`acc` or `mag`) and, unless every sample
-/// carries one, its index column: `tags` are (values, index).
-fn encode_column(
-    samples: &[Sample],
-    get: fn(&Sample) -> Option<[f64; 3]>,
-    tags: (u32, u32),
-    buf: &mut Vec<u8>,
-) {
-    use prost::encoding::{WireType, encode_key, encode_varint, encoded_len_varint};
-    let with = || samples.iter().enumerate().filter(|(_, s)| get(s).is_some());
-    let n = with().count();
-    if n == 0 {
-        return;
-    }
-    encode_key(tags.0, WireType::LengthDelimited, buf);
-    encode_varint((n * 24) as u64, buf);
-    for v in samples.iter().filter_map(get) {
-        for x in v {
-            buf.extend_from_slice(&x.to_le_bytes());
-        }
-    }
-    if n < samples.len() {
-        let len: usize = with().map(|(i, _)| encoded_len_varint(i as u64)).sum();
-        encode_key(tags.1, WireType::LengthDelimited, buf);
-        encode_varint(len as u64, buf);
-        for (i, _) in with() {
-            encode_varint(i as u64, buf);
-        }
-    }
+/// An accepted batch as the protobuf message (packed columns, with the
+/// acc/mag columns of the samples that carry them).
+fn batch_pb(samples: &[Sample]) -> pb::SampleBatch {
+    let json: Vec<SampleJson> = samples.iter().map(crate::convert::sample_json).collect();
+    orient_wire::samples::json_to_pb(&json)
 }
 
 fn now_ns() -> u64 {
@@ -664,49 +614,6 @@ fn utc_stamp(ns: u64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    proptest::proptest! {
-        /// The hand-rolled encoding is byte for byte prost's of the message
-        /// `orient_wire` builds (any times, any float bits, acc/mag on all,
-        /// some or none of the samples).
-        #[test]
-        fn encode_batch_writes_prosts_bytes(
-            rows in proptest::collection::vec(
-                (
-                    // Short and long varints alike.
-                    proptest::prop_oneof![0..128u64, proptest::num::u64::ANY],
-                    proptest::array::uniform3(proptest::num::f64::ANY),
-                    proptest::option::of(proptest::array::uniform3(proptest::num::f64::ANY)),
-                    proptest::option::of(proptest::array::uniform3(proptest::num::f64::ANY)),
-                ),
-                // Past 128 samples the index varints take two bytes.
-                0..300,
-            ),
-            // Each column on all, on none, or on the samples drawn so.
-            acc_on in 0..3u8,
-            mag_on in 0..3u8,
-        ) {
-            let column = |on: u8, v: Option<[f64; 3]>| match on {
-                0 => None,
-                1 => Some(v.unwrap_or([1.0, 2.0, 3.0])),
-                _ => v,
-            };
-            let samples: Vec<Sample> = rows
-                .iter()
-                .map(|&(t_ns, gyro, acc, mag)| Sample {
-                    t_ns,
-                    gyro,
-                    acc: column(acc_on, acc),
-                    mag: column(mag_on, mag),
-                })
-                .collect();
-            let json: Vec<_> = samples.iter().map(crate::convert::sample_json).collect();
-            let want = prost::Message::encode_to_vec(&orient_wire::samples::json_to_pb(&json));
-            let mut got = vec![0xAA; 3]; // cleared first
-            encode_batch(&samples, &mut got);
-            proptest::prop_assert_eq!(got, want);
-        }
-    }
 
     #[test]
     fn stamps_are_utc_calendar_times() {
