@@ -6,7 +6,7 @@
 
 use iceoryx2::prelude::*;
 use orient_engine::{RawStreamConfig, Sample};
-use orient_testkit::shm::{AllClient, AttitudeClient, Daemon, GyroClient, ShmWorld, node};
+use orient_testkit::shm::{AttitudeClient, Daemon, GyroClient, ShmWorld, node};
 use orient_wire::shm::{Attitude, GyroBatchHeader, GyroSample};
 use std::time::{Duration, Instant};
 
@@ -64,7 +64,7 @@ fn daemon_latency(n: usize, all: bool) -> Vec<Duration> {
     let d = Daemon::start(&iox);
     let key = d.create("lat", &RawStreamConfig::default());
     let client = GyroClient::new(&iox, 1);
-    let everyone = all.then(|| AllClient::new(&iox));
+    let everyone = all.then(|| AttitudeClient::all_streams(&iox));
     client.send(key, 1, &samples(1, 1));
     let own = AttitudeClient::new(&iox, key);
     own.wait_for("warm-up", |a| a.samples == 1);

@@ -441,25 +441,46 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Listening<T> {
     }
 }
 
-/// An attitude subscriber for one stream (`{prefix}/v1/attitude/{key}`).
-pub struct AttitudeClient(Listening<Attitude>);
+/// An attitude subscriber: one stream's service, or every stream's.
+pub type AttitudeClient = Listening<Attitude>;
 
 impl AttitudeClient {
-    /// Opens the stream's services, retrying until the daemon created them.
+    /// One stream's service (`{prefix}/v1/attitude/{key}`), retrying until
+    /// the daemon created it.
     pub fn new(world: &ShmWorld, shm_key: u64) -> Self {
-        Self(Listening::open(
+        Listening::open(
             world,
             "test-attitude-client",
             &world.names().attitude(shm_key),
             "attitude",
-        ))
+        )
+    }
+
+    /// `{prefix}/v1/attitudes`, every stream's updates (the daemon creates
+    /// it at start).
+    pub fn all_streams(world: &ShmWorld) -> Self {
+        Listening::open(
+            world,
+            "test-all-client",
+            &world.names().attitudes(),
+            "attitudes",
+        )
     }
 }
 
-impl std::ops::Deref for AttitudeClient {
-    type Target = Listening<Attitude>;
-    fn deref(&self) -> &Listening<Attitude> {
-        &self.0
+/// A subscriber on `{prefix}/v1/estimates` (v1.1: every stream's updates
+/// with their estimate).
+pub type EstimatesClient = Listening<EstimatedAttitude>;
+
+impl EstimatesClient {
+    /// Opens the service (the daemon creates it at start).
+    pub fn new(world: &ShmWorld) -> Self {
+        Listening::open(
+            world,
+            "test-estimates-client",
+            &world.names().estimates(),
+            "estimates",
+        )
     }
 }
 
@@ -520,50 +541,5 @@ pub fn body_config() -> RawStreamConfig {
             point_velocity: Some([0.0, 0.4, -0.1]),
         }),
         ..RawStreamConfig::default()
-    }
-}
-
-/// A subscriber on `{prefix}/v1/attitudes` (every stream's updates).
-pub struct AllClient(Listening<Attitude>);
-
-impl AllClient {
-    /// Opens the service (the daemon creates it at start).
-    pub fn new(world: &ShmWorld) -> Self {
-        Self(Listening::open(
-            world,
-            "test-all-client",
-            &world.names().attitudes(),
-            "attitudes",
-        ))
-    }
-}
-
-impl std::ops::Deref for AllClient {
-    type Target = Listening<Attitude>;
-    fn deref(&self) -> &Listening<Attitude> {
-        &self.0
-    }
-}
-
-/// A subscriber on `{prefix}/v1/estimates` (v1.1: every stream's updates
-/// with their estimate).
-pub struct EstimatesClient(Listening<EstimatedAttitude>);
-
-impl EstimatesClient {
-    /// Opens the service (the daemon creates it at start).
-    pub fn new(world: &ShmWorld) -> Self {
-        Self(Listening::open(
-            world,
-            "test-estimates-client",
-            &world.names().estimates(),
-            "estimates",
-        ))
-    }
-}
-
-impl std::ops::Deref for EstimatesClient {
-    type Target = Listening<EstimatedAttitude>;
-    fn deref(&self) -> &Listening<EstimatedAttitude> {
-        &self.0
     }
 }

@@ -7,7 +7,7 @@ use iceoryx2::prelude::*;
 use orient_engine::RawStreamConfig;
 use orient_testkit::shm;
 use orient_testkit::shm::{
-    AllClient, AttitudeClient, Daemon, GyroClient, ShmWorld, eventually, expected_message, ramp,
+    AttitudeClient, Daemon, GyroClient, ShmWorld, eventually, expected_message, ramp,
 };
 use orient_wire::shm::STATUS_ACCEPTED;
 use std::collections::HashMap;
@@ -17,7 +17,7 @@ use std::time::Duration;
 fn the_all_streams_service_carries_every_update_of_every_stream_in_order() {
     let iox = ShmWorld::new("all-streams");
     let d = Daemon::start(&iox);
-    let all = AllClient::new(&iox);
+    let all = AttitudeClient::all_streams(&iox);
     let ids = ["a", "b", "c"];
     let keys: Vec<u64> = ids
         .iter()
@@ -58,7 +58,7 @@ fn streams_beyond_the_service_limit_are_still_on_the_all_streams_service() {
         ..iox.shm_config()
     });
     assert_eq!(d.stats().attitude_services_limit, 2);
-    let all = AllClient::new(&iox);
+    let all = AttitudeClient::all_streams(&iox);
     let client = GyroClient::new(&iox, 16);
     let keys: Vec<u64> = (0..5)
         .map(|i| d.create(&format!("s{i}"), &RawStreamConfig::default()))
@@ -100,7 +100,7 @@ fn a_thousand_new_streams_get_their_services_without_losing_an_update() {
     let keys: Vec<u64> = (0..n)
         .map(|i| d.create(&format!("f{i}"), &RawStreamConfig::default()))
         .collect();
-    let all = AllClient::new(&iox);
+    let all = AttitudeClient::all_streams(&iox);
     let client = GyroClient::new(&iox, 16);
     // One batch per stream, as fast as the daemon takes them.
     for (i, &key) in keys.iter().enumerate() {
@@ -211,7 +211,7 @@ fn an_update_that_arrives_after_a_newer_one_of_its_stream_is_not_published() {
     let shm = pending
         .start(engine.clone(), std::sync::Arc::new(()))
         .expect("start");
-    let all = AllClient::new(&iox);
+    let all = AttitudeClient::all_streams(&iox);
     let (v, _) = engine
         .put(
             &orient_engine::StreamId::parse("o").unwrap(),
