@@ -6,7 +6,7 @@
 
 use crate::support::Orientd;
 use iceoryx2::prelude::*;
-use orient_testkit::shm::ShmWorld;
+use orient_testkit::shm::{ShmWorld, dev_shm_files};
 use orient_wire::shm::{Attitude, ServiceNames};
 use std::time::{Duration, Instant};
 
@@ -160,33 +160,23 @@ fn http_updates_come_out_on_the_all_streams_service_of_the_configured_iceoryx2()
 /// removes another process's file that was there before).
 struct NewShmFiles {
     prefix: &'static str,
-    before: Vec<std::ffi::OsString>,
+    before: Vec<std::path::PathBuf>,
 }
 
 impl NewShmFiles {
     fn since_now(prefix: &'static str) -> Self {
         Self {
             prefix,
-            before: Self::list(prefix),
+            before: dev_shm_files(prefix),
         }
-    }
-
-    fn list(prefix: &str) -> Vec<std::ffi::OsString> {
-        std::fs::read_dir("/dev/shm")
-            .into_iter()
-            .flatten()
-            .flatten()
-            .map(|e| e.file_name())
-            .filter(|n| n.to_string_lossy().starts_with(prefix))
-            .collect()
     }
 }
 
 impl Drop for NewShmFiles {
     fn drop(&mut self) {
-        for n in Self::list(self.prefix) {
-            if !self.before.contains(&n) {
-                let _ = std::fs::remove_file(std::path::Path::new("/dev/shm").join(n));
+        for f in dev_shm_files(self.prefix) {
+            if !self.before.contains(&f) {
+                let _ = std::fs::remove_file(f);
             }
         }
     }

@@ -12,7 +12,7 @@
 //! (mount namespaces, a second uid), as the disk-fault tests do.
 
 use crate::support::{self, Orientd, bin, is_root};
-use orient_testkit::shm::ShmWorld;
+use orient_testkit::shm::{ShmWorld, dev_shm_files};
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
@@ -392,11 +392,10 @@ fn open_to_others(unit: &Unit, dir: &Path) -> (Vec<String>, usize, usize) {
         }
     }
     let mut segments = 0;
-    for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
-        let name = e.file_name().to_string_lossy().into_owned();
-        if name.starts_with(&unit.env.iox_prefix) && !name.ends_with(".global_mgmt") {
+    for f in dev_shm_files(&unit.env.iox_prefix) {
+        if !f.to_string_lossy().ends_with(".global_mgmt") {
             segments += 1;
-            check(&mut bad, &e.path(), &e.metadata().unwrap());
+            check(&mut bad, &f, &std::fs::symlink_metadata(&f).unwrap());
         }
     }
     (bad, files, segments)

@@ -116,17 +116,22 @@ impl ShmWorld {
 
 impl Drop for ShmWorld {
     fn drop(&mut self) {
-        if let Ok(entries) = std::fs::read_dir("/dev/shm") {
-            for e in entries.flatten() {
-                if e.file_name()
-                    .to_string_lossy()
-                    .starts_with(&self.iox_prefix)
-                {
-                    let _ = std::fs::remove_file(e.path());
-                }
-            }
+        for f in dev_shm_files(&self.iox_prefix) {
+            let _ = std::fs::remove_file(f);
         }
     }
+}
+
+/// The files in `/dev/shm` whose names start with `prefix` (an iceoryx2 file
+/// prefix: its shared-memory segments).
+pub fn dev_shm_files(prefix: &str) -> Vec<PathBuf> {
+    std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(prefix))
+        .map(|e| e.path())
+        .collect()
 }
 
 /// Counts what the adapter reports through its hook.
