@@ -387,8 +387,8 @@ fn invalid(flag: &'static str, detail: impl Into<String>) -> ConfigError {
 impl Args {
     /// Validates the arguments and loads the replay file, if any.
     pub fn validate(&self) -> Result<Config, ConfigError> {
-        self.check_numbers()?;
-        let url = self.url.trim_end_matches('/').to_string();
+        let url = self.url.trim_end_matches('/');
+        self.check_numbers(url)?;
         let pace = self.pace()?;
         let duration = self.duration()?;
         if self.samples == Some(0) {
@@ -408,7 +408,7 @@ impl Args {
             ));
         }
         Ok(Config {
-            url,
+            url: url.to_string(),
             token: self.token.clone().filter(|t| !t.is_empty()),
             transport: self.transport,
             encoding: self.encoding,
@@ -447,9 +447,9 @@ impl Args {
         })
     }
 
-    /// The flags that are checked on their own (URL, counts, ranges).
-    fn check_numbers(&self) -> Result<(), ConfigError> {
-        let url = self.url.trim_end_matches('/');
+    /// The flags that are checked on their own (`url`: `--url` without its
+    /// trailing `/`; counts, ranges).
+    fn check_numbers(&self, url: &str) -> Result<(), ConfigError> {
         if !url.starts_with("http://") {
             return Err(invalid(
                 "--url",
