@@ -437,9 +437,11 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Listening<T> {
     /// Waits (on the event, not polling) until a message satisfying `f`
     /// arrives; returns the first such (what came before it is dropped).
     pub fn wait_for(&self, what: &str, mut f: impl FnMut(&T) -> bool) -> T {
-        let mut found = None;
+        let (mut found, mut seen) = (None, 0);
         self.collect_until(what, |all| {
-            found = all.iter().find(|m| f(m)).copied();
+            // Each message is looked at once, in arrival order.
+            found = all[seen..].iter().find(|m| f(m)).copied();
+            seen = all.len();
             found.is_some()
         });
         found.expect("collect_until returns once found")
