@@ -42,7 +42,7 @@ fn venv() -> PathBuf {
         "import importlib.metadata as m, selenium, PIL; \
          assert m.version('selenium') == '4.38.0' and m.version('pillow') == '11.3.0'",
     )
-    .expect("a venv with selenium and pillow (PyPI is needed; set CI to see why it failed)")
+    .expect("a venv with selenium and pillow (PyPI is needed; the SKIPPED line above says why it failed)")
 }
 
 /// Where the screenshots are kept after the test (`target/tmp/dashboard/`).
