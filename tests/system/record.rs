@@ -120,14 +120,28 @@ fn samples(seed: u64, t0: u64, n: u64) -> Vec<(u64, [f64; 3])> {
         .collect()
 }
 
-fn post(http: &reqwest::blocking::Client, base: &str, id: &str, s: &[(u64, [f64; 3])]) -> u16 {
-    let body = json!({"samples": s.iter().map(|(t, g)| json!({"t_ns": t, "gyro": g})).collect::<Vec<_>>()});
-    http.post(format!("{base}/v1/streams/{id}/samples"))
-        .json(&body)
-        .send()
-        .expect("POST")
-        .status()
-        .as_u16()
+/// POSTs the samples as JSON or, with `protobuf`, as a `SampleBatch` (which
+/// the recorder writes as received rather than encoding it again).
+fn post(
+    http: &reqwest::blocking::Client,
+    base: &str,
+    id: &str,
+    s: &[(u64, [f64; 3])],
+    protobuf: bool,
+) -> u16 {
+    let req = http.post(format!("{base}/v1/streams/{id}/samples"));
+    let req = if protobuf {
+        let batch = orient_wire::pb::SampleBatch {
+            t_ns: s.iter().map(|x| x.0).collect(),
+            gyro: s.iter().flat_map(|x| x.1).collect(),
+            ..Default::default()
+        };
+        req.header("content-type", "application/x-protobuf")
+            .body(prost::Message::encode_to_vec(&batch))
+    } else {
+        req.json(&json!({"samples": s.iter().map(|(t, g)| json!({"t_ns": t, "gyro": g})).collect::<Vec<_>>()}))
+    };
+    req.send().expect("POST").status().as_u16()
 }
 
 fn put(http: &reqwest::blocking::Client, base: &str, id: &str, body: Value) {
@@ -187,16 +201,18 @@ fn a_recording_holds_every_accepted_batch_and_is_whole_after_sigterm() {
     );
     put(&http, &base, "rec-b", json!({}));
     let mut sent: std::collections::HashMap<&str, Vec<(u64, [f64; 3])>> = Default::default();
+    // rec.a's batches come as JSON, rec-b's as protobuf.
     for b in 0..30u64 {
         for (k, id) in ["rec.a", "rec-b"].into_iter().enumerate() {
             let s = samples(b * 2 + k as u64, 1_000_000_000 + b * 2000 * 3_500_000, 2000);
-            assert_eq!(post(&http, &base, id, &s), 200);
+            assert_eq!(post(&http, &base, id, &s, k == 1), 200);
             sent.entry(id).or_default().extend(s);
         }
         if b == 10 {
             // Rejected (t_ns not after the last one): never recorded.
             let s = samples(99, 5, 10);
-            assert_eq!(post(&http, &base, "rec.a", &s), 409);
+            assert_eq!(post(&http, &base, "rec.a", &s, false), 409);
+            assert_eq!(post(&http, &base, "rec-b", &s, true), 409);
         }
     }
     let finals: Vec<Value> = ["rec.a", "rec-b"]
@@ -311,7 +327,7 @@ fn after_kill_9_the_files_read_up_to_the_last_chunk() {
     let mut sent = Vec::new();
     for b in 0..40u64 {
         let s = samples(b, 1_000_000_000 + b * 2000 * 3_500_000, 2000);
-        assert_eq!(post(&http, &base, "crash", &s), 200);
+        assert_eq!(post(&http, &base, "crash", &s, true), 200);
         sent.extend(s);
     }
     // Files open lazily: if the 40th batch filled a file, the writer closed
@@ -320,7 +336,7 @@ fn after_kill_9_the_files_read_up_to_the_last_chunk() {
     // fills that file as well: about 1/2000 as likely as the case it covers;
     // without it the test failed once under load, rotation on the last batch).
     let s = samples(40, 1_000_000_000 + 40 * 2000 * 3_500_000, 1);
-    assert_eq!(post(&http, &base, "crash", &s), 200);
+    assert_eq!(post(&http, &base, "crash", &s, false), 200);
     sent.extend(s);
     // The writer ends its chunk at least every second.
     std::thread::sleep(Duration::from_millis(2500));

@@ -5,7 +5,7 @@ use crate::config::{RawBody, RawStreamConfig, StreamConfig};
 use crate::error::{CreateError, HistoryError, IngestError, NotFound, RejectReason};
 use crate::history::{HISTORY_ENTRY_BYTES, History, HistoryBudget};
 use crate::id::{StreamId, shm_key_for};
-use crate::sink::{Sink, Update};
+use crate::sink::{Batch, Sink, Update};
 use crate::stream::{
     AttitudeView, HistoryPage, IngestOk, Sample, Stream, StreamSnapshot, StreamView,
 };
@@ -209,7 +209,7 @@ impl Engine {
             let (change, epoch, config) = (self.change(), s.epoch, s.config);
             drop(s);
             drop(registry);
-            self.notify(id.as_str(), key, (change, epoch, config), att, &[]);
+            self.notify(id.as_str(), key, (change, epoch, config), att, None);
             return Ok((view, PutOutcome::Replaced));
         }
         if registry.len() >= self.config.max_streams {
@@ -318,21 +318,40 @@ impl Engine {
         let att = s.attitude();
         let (change, epoch, config) = (self.change(), s.epoch, s.config);
         drop(s);
-        self.notify(id, view.shm_key, (change, epoch, config), att, &[]);
+        self.notify(id, view.shm_key, (change, epoch, config), att, None);
         Ok(view)
     }
 
     /// Applies a batch atomically (see the contract): all of it, or — on any
     /// invalid sample — nothing (only the rejection counter moves).
     pub fn ingest(&self, id: &str, samples: &[Sample]) -> Result<IngestOk, IngestError> {
+        self.ingest_encoded(id, samples, None)
+    }
+
+    /// As [`Engine::ingest`], for a batch decoded from `encoded`, its
+    /// protobuf `SampleBatch` as received: the sinks get those bytes with the
+    /// samples ([`Batch::encoded`]). Only pass bytes that decode to exactly
+    /// `samples`.
+    pub fn ingest_encoded(
+        &self,
+        id: &str,
+        samples: &[Sample],
+        encoded: Option<&[u8]>,
+    ) -> Result<IngestOk, IngestError> {
         let cell = self.cell(id)?;
-        self.ingest_cell(&cell, samples)
+        self.ingest_cell(&cell, Batch { samples, encoded })
     }
 
     /// As [`Engine::ingest`], addressing the stream by its shared-memory key.
     pub fn ingest_by_key(&self, shm_key: u64, samples: &[Sample]) -> Result<IngestOk, IngestError> {
         let cell = self.cell_by_key(shm_key)?;
-        self.ingest_cell(&cell, samples)
+        self.ingest_cell(
+            &cell,
+            Batch {
+                samples,
+                encoded: None,
+            },
+        )
     }
 
     fn cell_by_key(&self, shm_key: u64) -> Result<Arc<Cell>, NotFound> {
@@ -362,7 +381,8 @@ impl Engine {
         Ok(())
     }
 
-    fn ingest_cell(&self, cell: &Cell, samples: &[Sample]) -> Result<IngestOk, IngestError> {
+    fn ingest_cell(&self, cell: &Cell, batch: Batch<'_>) -> Result<IngestOk, IngestError> {
+        let samples = batch.samples;
         let mut s = cell.stream.lock();
         if cell.removed.load(Ordering::Acquire) {
             // Deleted between the lookup and the lock: as if never found.
@@ -377,7 +397,7 @@ impl Engine {
         let (id, key) = (s.id.clone(), s.shm_key);
         let (change, epoch, config) = (self.change(), s.epoch, s.config);
         drop(s);
-        self.notify(&id, key, (change, epoch, config), att, samples);
+        self.notify(&id, key, (change, epoch, config), att, Some(batch));
         Ok(ok)
     }
 
@@ -388,15 +408,15 @@ impl Engine {
 
     /// Tells the sinks, after the stream's lock is released (so a slow sink
     /// never holds a stream up); `change` orders one stream's changes,
-    /// `epoch` names its incarnation, `config` is its configuration then. `samples` is the accepted batch (empty
-    /// for a replace or a body patch).
+    /// `epoch` names its incarnation, `config` is its configuration then;
+    /// `batch` is the accepted batch (`None` for a replace or a body patch).
     fn notify(
         &self,
         id: &str,
         shm_key: u64,
         (change, epoch, config): (u64, u64, StreamConfig),
         view: AttitudeView,
-        samples: &[Sample],
+        batch: Option<Batch<'_>>,
     ) {
         let u = Update {
             id,
@@ -409,9 +429,9 @@ impl Engine {
         for sink in &self.sinks {
             sink.on_update(&u);
         }
-        if !samples.is_empty() {
+        if let Some(batch) = batch.filter(|b| !b.samples.is_empty()) {
             for sink in &self.sinks {
-                sink.on_samples(&u, samples);
+                sink.on_samples(&u, &batch);
             }
         }
     }

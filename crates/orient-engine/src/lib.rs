@@ -33,7 +33,7 @@ pub use id::{StreamId, is_id_char, shm_key_for};
 pub use orient_core::{
     EstimateView, EstimatorKind, EstimatorState, GyroFrame, Integrator, RateSample,
 };
-pub use sink::{Sink, Update};
+pub use sink::{Batch, Sink, Update};
 pub use stream::{
     AttitudeView, Counters, ForcesView, HistoryPage, IngestOk, Sample, StreamSnapshot, StreamView,
 };

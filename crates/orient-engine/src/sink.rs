@@ -28,6 +28,19 @@ pub struct Update<'a> {
     pub view: AttitudeView,
 }
 
+/// An accepted batch, as [`Sink::on_samples`] sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct Batch<'a> {
+    /// The samples as applied.
+    pub samples: &'a [Sample],
+    /// The batch's protobuf encoding (an `orientd.v1.SampleBatch`) exactly
+    /// as the transport received it, when it arrived as one: the bytes the
+    /// samples were decoded from, so they decode to exactly `samples` (and
+    /// may carry fields this version does not know). A sink that keeps the
+    /// batch can keep these bytes instead of encoding the samples again.
+    pub encoded: Option<&'a [u8]>,
+}
+
 /// Receives updates from the engine. Called synchronously on the ingesting
 /// thread after the stream's lock is released, once per accepted batch, so an
 /// implementation must be quick and must not block: hand the update to a
@@ -45,5 +58,5 @@ pub trait Sink: Send + Sync {
     /// A batch was accepted: called right after [`Sink::on_update`] for it,
     /// with the samples as applied (recording keeps them). The default does
     /// nothing, so a sink that does not record costs one empty call per batch.
-    fn on_samples(&self, _update: &Update<'_>, _samples: &[Sample]) {}
+    fn on_samples(&self, _update: &Update<'_>, _batch: &Batch<'_>) {}
 }

@@ -3,8 +3,8 @@
 //! sinks, and batch-splitting invariance (property test).
 
 use orient_engine::{
-    Engine, EngineConfig, GyroFrame, IngestError, Integrator, PutOutcome, RawBody, RawStreamConfig,
-    RejectReason, Sample, Sink, StreamId, StreamSnapshot, Update,
+    Batch, Engine, EngineConfig, GyroFrame, IngestError, Integrator, PutOutcome, RawBody,
+    RawStreamConfig, RejectReason, Sample, Sink, StreamId, StreamSnapshot, Update,
 };
 #[path = "ingest/estimation.rs"]
 mod estimation;
@@ -392,6 +392,36 @@ fn sinks_see_each_accepted_batch_once() {
     assert_eq!(
         got,
         vec![("s".into(), Some(40), 5), ("s".into(), Some(1040), 10)]
+    );
+}
+
+/// What each accepted batch brought a sink: its sample count and encoding.
+#[derive(Default)]
+struct Batches(Mutex<Vec<(usize, Option<Vec<u8>>)>>);
+impl Sink for Batches {
+    fn on_update(&self, _u: &Update<'_>) {}
+    fn on_samples(&self, _u: &Update<'_>, b: &Batch<'_>) {
+        self.0
+            .lock()
+            .push((b.samples.len(), b.encoded.map(<[u8]>::to_vec)));
+    }
+}
+
+#[test]
+fn sinks_get_a_batch_encoding_only_with_the_batch_it_came_with() {
+    let rec = Arc::new(Batches::default());
+    let e = Engine::new(EngineConfig::default(), vec![rec.clone() as Arc<dyn Sink>]);
+    e.put(&id("s"), &RawStreamConfig::default()).unwrap();
+    e.ingest_encoded("s", &ramp(2, 0, 10), Some(b"two"))
+        .unwrap();
+    // Rejected (not after the last sample): no sink hears of it.
+    let _ = e.ingest_encoded("s", &ramp(3, 0, 10), Some(b"rejected"));
+    e.ingest("s", &ramp(4, 1000, 10)).unwrap();
+    // A body patch is an update without a batch.
+    e.patch_body("s", &RawBody::default()).unwrap();
+    assert_eq!(
+        rec.0.lock().clone(),
+        vec![(2, Some(b"two".to_vec())), (4, None)]
     );
 }
 

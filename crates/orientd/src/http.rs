@@ -427,8 +427,15 @@ fn ingest_response(ok: &orient_engine::IngestOk) -> IngestResponse {
 }
 
 /// Applies one batch to one stream and counts the outcome.
-fn ingest_one(st: &AppState, id: &str, samples: &[Sample]) -> Result<IngestResponse, ApiError> {
-    match st.engine.ingest(id, samples) {
+/// `encoded`: the protobuf `SampleBatch` the samples were decoded from, if
+/// they were (see [`orient_engine::Batch::encoded`]).
+fn ingest_one(
+    st: &AppState,
+    id: &str,
+    samples: &[Sample],
+    encoded: Option<&[u8]>,
+) -> Result<IngestResponse, ApiError> {
+    match st.engine.ingest_encoded(id, samples, encoded) {
         Ok(ok) => {
             st.metrics.http_accepted(ok.accepted as u64);
             Ok(ingest_response(&ok))
@@ -449,17 +456,19 @@ async fn post_samples(
 ) -> Result<Response, ApiError> {
     let result = async {
         let (m, bytes) = read?;
-        let samples = match m {
+        let (samples, encoded) = match m {
             Media::Json => {
                 let req: SamplesRequest = parse_json(&bytes)?;
-                crate::convert::samples(req.samples)
+                (crate::convert::samples(req.samples), None)
             }
-            Media::Protobuf => samples_from_pb(
-                &pb::SampleBatch::decode(bytes)
-                    .map_err(|e| ApiError::BadRequest(format!("malformed protobuf body: {e}")))?,
-            )?,
+            Media::Protobuf => {
+                let batch = pb::SampleBatch::decode(&bytes[..])
+                    .map_err(|e| ApiError::BadRequest(format!("malformed protobuf body: {e}")))?;
+                // The body is the batch: a recording keeps it as it came.
+                (samples_from_pb(&batch)?, Some(&bytes[..]))
+            }
         };
-        let resp = ingest_one(&st, id.as_str(), &samples)?;
+        let resp = ingest_one(&st, id.as_str(), &samples, encoded)?;
         st.persist.after_write().await?;
         Ok::<_, ApiError>(resp)
     }
@@ -563,7 +572,7 @@ async fn post_multi(
         let outcome = samples
             .and_then(|s| {
                 StreamId::parse(&stream).map_err(|e| ApiError::BadRequest(e.to_string()))?;
-                ingest_one(&st, &stream, &s)
+                ingest_one(&st, &stream, &s, None)
             })
             .map_err(|e| e.problem());
         match outcome {

@@ -22,7 +22,7 @@
 
 use crate::live;
 use mcap::records::MessageHeader;
-use orient_engine::{AttitudeView, Sample, Sink, StreamConfig, Update};
+use orient_engine::{AttitudeView, Batch, Sample, Sink, StreamConfig, Update};
 use orient_wire::json::SampleJson;
 use orient_wire::pb;
 use parking_lot::Mutex;
@@ -33,12 +33,17 @@ use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TryRecvError, TrySendError};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 /// The writer ends its current chunk (making it readable after a crash) at
 /// least this often.
 pub const FLUSH_EVERY: Duration = Duration::from_secs(1);
+
+/// How long the writer naps once it has drained its queue, before it waits
+/// for the next job (see [`Writer::run`]): the attitude topics and the chunk
+/// ends may come this much later than their period.
+const NAP: Duration = Duration::from_millis(4);
 
 /// Most jobs waiting for the writer.
 const QUEUE_JOBS: usize = 8192;
@@ -82,6 +87,32 @@ pub struct RecordStats {
     pub errors: Counter,
 }
 
+/// An accepted batch on its way to the writer.
+enum Payload {
+    /// Its protobuf `SampleBatch` as received ([`Batch::encoded`]), written
+    /// as it is: no copy of the samples, no second encoding.
+    Encoded(Vec<u8>),
+    /// The samples, which the writer encodes.
+    Samples(Vec<Sample>),
+}
+
+impl Payload {
+    fn of(batch: &Batch<'_>) -> Self {
+        match batch.encoded {
+            Some(bytes) => Self::Encoded(bytes.to_vec()),
+            None => Self::Samples(batch.samples.to_vec()),
+        }
+    }
+
+    /// What it holds, for the queue's byte bound.
+    fn bytes(batch: &Batch<'_>) -> usize {
+        match batch.encoded {
+            Some(bytes) => bytes.len(),
+            None => std::mem::size_of_val(batch.samples),
+        }
+    }
+}
+
 /// What the ingest side hands to the writer.
 enum Job {
     /// An accepted batch and the attitude right after it.
@@ -90,7 +121,7 @@ enum Job {
         /// The stream's incarnation and configuration when it was accepted.
         epoch: u64,
         config: StreamConfig,
-        samples: Vec<Sample>,
+        payload: Payload,
         attitude: AttitudeView,
         bytes: usize,
     },
@@ -181,8 +212,8 @@ impl Sink for Recorder {
     // its new epoch, which opens new channels.
     fn on_update(&self, _u: &Update<'_>) {}
 
-    fn on_samples(&self, u: &Update<'_>, samples: &[Sample]) {
-        let bytes = std::mem::size_of_val(samples) + 256;
+    fn on_samples(&self, u: &Update<'_>, batch: &Batch<'_>) {
+        let bytes = Payload::bytes(batch) + 256;
         if self.queued_bytes.fetch_add(bytes, Ordering::Relaxed) + bytes > QUEUE_BYTES {
             self.queued_bytes.fetch_sub(bytes, Ordering::Relaxed);
             self.stats.dropped.inc();
@@ -192,7 +223,7 @@ impl Sink for Recorder {
             id: Arc::from(u.id),
             epoch: u.epoch,
             config: u.config,
-            samples: samples.to_vec(),
+            payload: Payload::of(batch),
             attitude: u.view,
             bytes,
         });
@@ -279,16 +310,32 @@ struct Writer {
 impl Writer {
     fn run(&mut self, rx: &Receiver<Job>) {
         let mut last_flush = Instant::now();
+        let mut last_tick = Instant::now();
         loop {
-            let wait = FLUSH_EVERY
-                .min(self.config.attitude_period)
-                .saturating_sub(last_flush.elapsed().min(FLUSH_EVERY));
-            match rx.recv_timeout(wait.max(Duration::from_millis(1))) {
+            let job = match rx.try_recv() {
+                Ok(job) => Ok(job),
+                Err(TryRecvError::Disconnected) => break,
+                Err(TryRecvError::Empty) => {
+                    // Drained: the periodic work, then a nap before waiting.
+                    // Under load the next jobs are queued by the time it
+                    // ends, so the writer takes them without ever blocking,
+                    // and an ingesting thread never has to wake it (a wake is
+                    // a syscall on the ingest path). Idle, it blocks.
+                    self.tick(&mut last_flush);
+                    last_tick = Instant::now();
+                    std::thread::sleep(NAP);
+                    let wait = FLUSH_EVERY
+                        .min(self.config.attitude_period)
+                        .saturating_sub(last_flush.elapsed().min(FLUSH_EVERY));
+                    rx.recv_timeout(wait.max(Duration::from_millis(1)))
+                }
+            };
+            match job {
                 Ok(Job::Batch {
                     id,
                     epoch,
                     config,
-                    samples,
+                    payload,
                     attitude,
                     bytes,
                 }) => {
@@ -296,7 +343,7 @@ impl Writer {
                     if self.paused_until.is_some_and(|t| Instant::now() < t) {
                         self.stats.dropped.inc();
                     } else if let Err(e) =
-                        self.write_batch(&id, (epoch, &config), &samples, attitude)
+                        self.write_batch(&id, (epoch, &config), &payload, attitude)
                     {
                         self.failed(&e);
                     }
@@ -310,21 +357,32 @@ impl Writer {
                 Ok(Job::Stop) | Err(RecvTimeoutError::Disconnected) => break,
                 Err(RecvTimeoutError::Timeout) => {}
             }
-            if let Err(e) = self.write_due() {
-                self.failed(&e);
-            }
-            if last_flush.elapsed() >= FLUSH_EVERY {
-                last_flush = Instant::now();
-                if let Some(f) = self.file.as_mut().filter(|f| f.dirty) {
-                    f.dirty = false;
-                    if let Err(e) = f.mcap.flush() {
-                        self.failed(&e.into());
-                    }
-                }
+            // A writer that is behind (its queue never empty) still does its
+            // periodic work.
+            if last_tick.elapsed() >= NAP {
+                self.tick(&mut last_flush);
+                last_tick = Instant::now();
             }
         }
         if let Err(e) = self.close() {
             self.failed(&e);
+        }
+    }
+
+    /// The periodic work: the attitudes whose period has passed, and the
+    /// chunk's end once [`FLUSH_EVERY`] has passed since the last.
+    fn tick(&mut self, last_flush: &mut Instant) {
+        if let Err(e) = self.write_due() {
+            self.failed(&e);
+        }
+        if last_flush.elapsed() >= FLUSH_EVERY {
+            *last_flush = Instant::now();
+            if let Some(f) = self.file.as_mut().filter(|f| f.dirty) {
+                f.dirty = false;
+                if let Err(e) = f.mcap.flush() {
+                    self.failed(&e.into());
+                }
+            }
         }
     }
 
@@ -407,15 +465,21 @@ impl Writer {
         &mut self,
         id: &Arc<str>,
         incarnation: (u64, &StreamConfig),
-        samples: &[Sample],
+        payload: &Payload,
         attitude: AttitudeView,
     ) -> anyhow::Result<()> {
         let channel = self.channels(id, incarnation)?.samples;
-        self.scratch.clear();
-        prost::Message::encode(&batch_pb(samples), &mut self.scratch)
-            .expect("a Vec grows to any message");
+        let data = match payload {
+            Payload::Encoded(bytes) => bytes,
+            Payload::Samples(samples) => {
+                self.scratch.clear();
+                prost::Message::encode(&batch_pb(samples), &mut self.scratch)
+                    .expect("a Vec grows to any message");
+                &self.scratch
+            }
+        };
         let f = self.file.as_mut().expect("channels() opened it");
-        write_message(f, channel, &self.scratch, &self.stats)?;
+        write_message(f, channel, data, &self.stats)?;
         let ch = self.streams.get_mut(id).expect("channels() added it");
         ch.pending = Some(attitude);
         let due = ch
@@ -666,6 +730,67 @@ mod tests {
         }
     }
 
+    fn samples_only(samples: &[Sample]) -> Batch<'_> {
+        Batch {
+            samples,
+            encoded: None,
+        }
+    }
+
+    /// The data of every message on a samples topic of the one file in `dir`.
+    fn samples_messages(dir: &Path) -> Vec<Vec<u8>> {
+        let files: Vec<PathBuf> = std::fs::read_dir(dir)
+            .expect("dir")
+            .map(|e| e.expect("entry").path())
+            .collect();
+        assert_eq!(files.len(), 1, "{files:?}");
+        let bytes = std::fs::read(&files[0]).expect("read");
+        mcap::MessageStream::new(&bytes)
+            .expect("mcap")
+            .map(|m| m.expect("message"))
+            .filter(|m| m.channel.topic.ends_with("/samples"))
+            .map(|m| m.data.to_vec())
+            .collect()
+    }
+
+    #[test]
+    fn a_batch_received_encoded_is_written_as_received_and_others_are_encoded() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let r = recorder(dir.path());
+        let received = pb::SampleBatch {
+            t_ns: vec![5, 6],
+            gyro: vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
+            ..Default::default()
+        };
+        let mut wire = prost::Message::encode_to_vec(&received);
+        // A field this version does not know (field 15, varint 1) stays in.
+        wire.extend([0x78, 0x01]);
+        let samples = [5, 6].map(|t| Sample {
+            t_ns: t,
+            gyro: [0.0; 3],
+            acc: None,
+            mag: None,
+        });
+        let config = StreamConfig::default();
+        r.on_samples(
+            &update(1, config, 6),
+            &Batch {
+                samples: &samples,
+                encoded: Some(&wire),
+            },
+        );
+        r.on_samples(&update(1, config, 7), &samples_only(&[sample(7)]));
+        r.shutdown();
+        let got = samples_messages(dir.path());
+        assert_eq!(got.len(), 2);
+        assert_eq!(
+            got[0], wire,
+            "the received bytes, not the samples re-encoded"
+        );
+        let second = <pb::SampleBatch as prost::Message>::decode(&got[1][..]).expect("batch");
+        assert_eq!((second.t_ns, second.gyro), (vec![7], vec![0.1, 0.0, 0.0]));
+    }
+
     /// The samples channels of the one file in `dir`: (epoch, integrator, t_ns of each message).
     fn samples_channels(dir: &Path) -> Vec<(String, String, Vec<u64>)> {
         let files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -720,10 +845,10 @@ mod tests {
             ..StreamConfig::default()
         };
         for t in [1, 2] {
-            r.on_samples(&update(3, exp, t), &[sample(t)]);
+            r.on_samples(&update(3, exp, t), &samples_only(&[sample(t)]));
         }
         for t in [1, 2, 3] {
-            r.on_samples(&update(9, coning, t), &[sample(t)]);
+            r.on_samples(&update(9, coning, t), &samples_only(&[sample(t)]));
         }
         r.shutdown();
         assert_eq!(
