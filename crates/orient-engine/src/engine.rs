@@ -209,7 +209,7 @@ impl Engine {
             let (change, epoch, config) = (self.change(), s.epoch, s.config);
             drop(s);
             drop(registry);
-            self.notify(id.as_str(), key, (change, epoch, config), att, None);
+            self.notify(id.as_str(), key, (change, epoch, config), att);
             return Ok((view, PutOutcome::Replaced));
         }
         if registry.len() >= self.config.max_streams {
@@ -318,7 +318,7 @@ impl Engine {
         let att = s.attitude();
         let (change, epoch, config) = (self.change(), s.epoch, s.config);
         drop(s);
-        self.notify(id, view.shm_key, (change, epoch, config), att, None);
+        self.notify(id, view.shm_key, (change, epoch, config), att);
         Ok(view)
     }
 
@@ -396,8 +396,22 @@ impl Engine {
         let att = s.attitude();
         let (id, key) = (s.id.clone(), s.shm_key);
         let (change, epoch, config) = (self.change(), s.epoch, s.config);
+        let u = Update {
+            id: &id,
+            shm_key: key,
+            change,
+            epoch,
+            config,
+            view: att,
+        };
+        // The batch itself while the lock is held: one stream's batches
+        // reach a recording sink in the order they were applied, even from
+        // two ingesting threads (see `Sink::on_samples`).
+        for sink in &self.sinks {
+            sink.on_samples(&u, &batch);
+        }
         drop(s);
-        self.notify(&id, key, (change, epoch, config), att, Some(batch));
+        self.notify(&id, key, (change, epoch, config), att);
         Ok(ok)
     }
 
@@ -408,15 +422,13 @@ impl Engine {
 
     /// Tells the sinks, after the stream's lock is released (so a slow sink
     /// never holds a stream up); `change` orders one stream's changes,
-    /// `epoch` names its incarnation, `config` is its configuration then;
-    /// `batch` is the accepted batch (`None` for a replace or a body patch).
+    /// `epoch` names its incarnation, `config` is its configuration then.
     fn notify(
         &self,
         id: &str,
         shm_key: u64,
         (change, epoch, config): (u64, u64, StreamConfig),
         view: AttitudeView,
-        batch: Option<Batch<'_>>,
     ) {
         let u = Update {
             id,
@@ -428,11 +440,6 @@ impl Engine {
         };
         for sink in &self.sinks {
             sink.on_update(&u);
-        }
-        if let Some(batch) = batch.filter(|b| !b.samples.is_empty()) {
-            for sink in &self.sinks {
-                sink.on_samples(&u, &batch);
-            }
         }
     }
 

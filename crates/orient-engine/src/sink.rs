@@ -42,7 +42,8 @@ pub struct Batch<'a> {
 }
 
 /// Receives updates from the engine. Called synchronously on the ingesting
-/// thread after the stream's lock is released, once per accepted batch, so an
+/// thread after the stream's lock is released (except
+/// [`Sink::on_samples`]), once per accepted batch, so an
 /// implementation must be quick and must not block: hand the update to a
 /// channel, a `watch`, or a lock-free slot, and return. It must not call back
 /// into the engine's write methods.
@@ -55,8 +56,13 @@ pub trait Sink: Send + Sync {
     /// with `t_ns` `None`). It has no sample yet. Called after the registry's
     /// lock is released.
     fn on_created(&self, _id: &str, _shm_key: u64) {}
-    /// A batch was accepted: called right after [`Sink::on_update`] for it,
-    /// with the samples as applied (recording keeps them). The default does
-    /// nothing, so a sink that does not record costs one empty call per batch.
+    /// A batch was accepted, with the samples as applied (recording keeps
+    /// them). Unlike the other calls, this one is made while the stream's
+    /// lock is still held, just before [`Sink::on_update`] for the same
+    /// batch: one stream's batches arrive in the order they were applied,
+    /// whichever threads ingest them, and before that stream's
+    /// [`Sink::on_removed`]. So it must be quicker still (a copy into a
+    /// queue). The default does nothing, so a sink that does not record
+    /// costs one empty call per batch.
     fn on_samples(&self, _update: &Update<'_>, _batch: &Batch<'_>) {}
 }

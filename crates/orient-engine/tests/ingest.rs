@@ -425,6 +425,64 @@ fn sinks_get_a_batch_encoding_only_with_the_batch_it_came_with() {
     );
 }
 
+/// The first `t_ns` of each batch, in the order `on_samples` saw them.
+#[derive(Default)]
+struct Order(Mutex<Vec<u64>>);
+impl Sink for Order {
+    fn on_update(&self, _u: &Update<'_>) {}
+    fn on_samples(&self, _u: &Update<'_>, b: &Batch<'_>) {
+        let t = b.samples[0].t_ns;
+        // Every other batch takes a while, so a sink called outside the
+        // stream's lock would see the next batch (from the other thread)
+        // overtake it.
+        if t / 1000 % 2 == 1 {
+            std::thread::sleep(std::time::Duration::from_micros(50));
+        }
+        self.0.lock().push(t);
+    }
+}
+
+#[test]
+fn one_streams_batches_reach_on_samples_in_the_order_applied_from_any_thread() {
+    // Two threads take turns at batch numbers from one counter and ingest
+    // them into one stream: some arrive after a later one and are refused,
+    // the rest are applied in time order, and a recording sink must see them
+    // in that order (it is called under the stream's lock).
+    let order = Arc::new(Order::default());
+    let e = Engine::new(
+        EngineConfig::default(),
+        vec![order.clone() as Arc<dyn Sink>],
+    );
+    e.put(&id("s"), &RawStreamConfig::default()).unwrap();
+    let next = std::sync::atomic::AtomicU64::new(0);
+    let accepted = std::sync::atomic::AtomicU64::new(0);
+    std::thread::scope(|scope| {
+        for _ in 0..2 {
+            scope.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if k >= 2000 {
+                        break;
+                    }
+                    if e.ingest("s", &ramp(4, k * 1000, 10)).is_ok() {
+                        accepted.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    }
+                }
+            });
+        }
+    });
+    let seen = order.0.lock().clone();
+    assert_eq!(
+        seen.len() as u64,
+        accepted.load(std::sync::atomic::Ordering::Relaxed)
+    );
+    assert!(
+        seen.windows(2).all(|w| w[0] < w[1]),
+        "batches out of order: {:?}",
+        seen.windows(2).find(|w| w[0] >= w[1])
+    );
+}
+
 /// What each update says of the stream's incarnation and configuration.
 #[derive(Default)]
 struct Incarnations(Mutex<Vec<(u64, Integrator, f64)>>);
