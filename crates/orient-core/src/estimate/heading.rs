@@ -10,8 +10,9 @@
 //! becomes the reference (recovery: a magnet that stays, a new room).
 
 use super::params::{
-    Gains, MAG_DIP_TH, MAG_GATE_SIGMAS, MAG_HEADING_NOISE, MAG_MAX_REJECTION_S,
-    MAG_MIN_UNDISTURBED_S, MAG_NEW_MIN_GYRO, MAG_NEW_S, MAG_NORM_TH, MAG_REJECTION_FACTOR,
+    Gains, MAG_DELAY_MAX_S, MAG_DELAY_MEMORY_S, MAG_DELAY_MIN_GYRO, MAG_DELAY_PRIOR, MAG_DIP_TH,
+    MAG_GATE_SIGMAS, MAG_HEADING_NOISE, MAG_MAX_REJECTION_S, MAG_MIN_UNDISTURBED_S,
+    MAG_NEW_MIN_GYRO, MAG_NEW_S, MAG_NORM_TH, MAG_REJECTION_FACTOR,
 };
 use super::persist::{Reader, push_flag};
 use crate::quat::Vec3;
@@ -36,6 +37,70 @@ pub(crate) struct Heading {
     undisturbed_s: f64,
     /// Time spent rejecting (s), refilled while undisturbed.
     rejected_s: f64,
+    /// Magnetometer samples the heading was taken from so far (the first
+    /// included), counted while their mean is the better estimate: the
+    /// gain is `max(1/n, k_mag)`, so the start is the running mean of the
+    /// first samples instead of the first alone.
+    pub averaged: f64,
+    /// The magnetometer's delay behind the gyro, estimated (see
+    /// [`MagDelay`]).
+    pub delay: MagDelay,
+}
+
+/// The magnetometer's time offset behind the gyro, estimated online.
+///
+/// A magnetometer's own filtering delays it: a field read at `t` is the
+/// field of `t − τ`. The body turns meanwhile, so its heading is off by `τ`
+/// times the rate at which the heading of the field changes — in BROAD's
+/// lab (dip 72°) about 15 ms, which makes the raw heading in fast motion
+/// 5–10° off (its spread, against the motion-capture truth) instead of 3°.
+/// Rotating the field forward by `τ` (body rate `ω`: `m + τ (m × ω)`, to
+/// first order, at `m`'s norm) removes that. `τ` is the least-squares fit of
+/// the heading innovation on that rotation's effect on the heading
+/// ([`MagDelay::update`]), over the last [`MAG_DELAY_MEMORY_S`] of accepted
+/// samples in motion, shrunk towards 0 by a prior weight, and bounded to
+/// ±[`MAG_DELAY_MAX_S`]: a sensor without a delay keeps `τ ≈ 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct MagDelay {
+    /// −Σ innovation · slope · dt, forgotten (rad²).
+    num: f64,
+    /// Σ slope² · dt, forgotten ((rad/s)² s).
+    den: f64,
+    /// The current estimate (s).
+    pub tau: f64,
+}
+
+impl MagDelay {
+    /// One accepted sample: the innovation `innovation` (rad) that the
+    /// field read as it came left, and `slope` (rad/s), how fast the
+    /// field's heading turns (`d heading / d τ`).
+    fn update(&mut self, innovation: f64, slope: f64, dt: f64) {
+        // A delay τ leaves the raw heading behind by τ · slope: the
+        // innovation is the heading error minus that, and the error (slow)
+        // does not follow the slope (which changes sign as the body turns
+        // back and forth). Each sample weighs its interval.
+        let keep = 1.0 - (dt / MAG_DELAY_MEMORY_S).min(1.0);
+        self.num = keep * self.num - innovation * slope * dt;
+        self.den = keep * self.den + slope * slope * dt;
+        let tau = self.num / (self.den + MAG_DELAY_PRIOR);
+        self.tau = if tau.is_finite() {
+            tau.clamp(-MAG_DELAY_MAX_S, MAG_DELAY_MAX_S)
+        } else {
+            0.0
+        };
+    }
+
+    pub(crate) fn save(&self, w: &mut Vec<f64>) {
+        w.extend_from_slice(&[self.num, self.den, self.tau]);
+    }
+
+    pub(crate) fn load(r: &mut Reader<'_>) -> Option<Self> {
+        Some(Self {
+            num: r.f64()?,
+            den: r.f64()?,
+            tau: r.f64()?,
+        })
+    }
 }
 
 /// What one magnetometer sample did to the heading.
@@ -86,22 +151,41 @@ impl Heading {
             disturbed: false,
             undisturbed_s: 0.0,
             rejected_s: 0.0,
+            averaged: 0.0,
+            delay: MagDelay::default(),
         }
     }
 
     /// One magnetometer sample `m` in the tilt-corrected frame (hard-iron
-    /// corrected); `gyro_norm` the current rate (rad/s); `dt` the interval (s).
+    /// corrected) and `turn`, `m × ω` in that frame (how the field moves in
+    /// the body, per second, as the body turns at `ω`); `gyro_norm` the
+    /// current rate (rad/s); `dt` the interval (s).
     pub(crate) fn step(
         &mut self,
         m: &Vec3,
+        turn: &Vec3,
         gyro_norm: f64,
         heading_var: f64,
+        incl_var: f64,
         dt: f64,
         g: &Gains,
     ) -> HeadingUpdate {
         let horizontal = (m.x * m.x + m.y * m.y).sqrt();
         let norm = m.norm();
         if !horizontal.is_finite() || horizontal <= 1e-9 * norm.max(f64::MIN_POSITIVE) {
+            return HeadingUpdate::Rejected;
+        }
+        // How fast the field's heading turns, and the field moved forward
+        // by the magnetometer's delay (at its own norm).
+        let slope = (m.y * turn.x - m.x * turn.y) / (horizontal * horizontal);
+        let raw = m.x.atan2(m.y);
+        let ahead = m + turn * self.delay.tau;
+        let m = &(ahead * (norm / ahead.norm()));
+        if !m.iter().all(|c| c.is_finite()) {
+            return HeadingUpdate::Rejected;
+        }
+        let horizontal = (m.x * m.x + m.y * m.y).sqrt();
+        if horizontal <= 1e-9 * norm {
             return HeadingUpdate::Rejected;
         }
         let measured = m.x.atan2(m.y);
@@ -119,6 +203,7 @@ impl Heading {
         if !self.started {
             self.delta = measured;
             self.started = true;
+            self.averaged = 1.0;
             return HeadingUpdate::Started;
         }
         self.detect(gyro_norm, dt, g);
@@ -126,11 +211,21 @@ impl Heading {
         // A heading far outside what the heading's own uncertainty allows is
         // a disturbance too (a field that turns with the body keeps its norm
         // and dip); the gate widens as the uncertainty grows while rejecting.
+        // One sample's heading is off by its own noise and by the tilt
+        // error, which turns a field of dip θ by about tan θ times as much
+        // about the vertical (a steep field, 72° in BROAD's lab: 3×).
+        let tan_dip = self.reference[1].tan();
         let gate = MAG_GATE_SIGMAS
             * MAG_GATE_SIGMAS
-            * (heading_var + MAG_HEADING_NOISE * MAG_HEADING_NOISE);
+            * (heading_var + MAG_HEADING_NOISE * MAG_HEADING_NOISE + tan_dip * tan_dip * incl_var);
         let outlier = innovation * innovation > gate;
         let mut k = g.k_mag;
+        if self.averaged > 0.0 {
+            let mean = 1.0 / (self.averaged + 1.0);
+            if mean > k {
+                k = mean;
+            }
+        }
         if self.disturbed || outlier {
             if self.rejected_s <= MAG_MAX_REJECTION_S {
                 self.rejected_s += dt;
@@ -139,6 +234,15 @@ impl Heading {
             k /= MAG_REJECTION_FACTOR;
         } else {
             self.rejected_s = (self.rejected_s - MAG_REJECTION_FACTOR * dt).max(0.0);
+        }
+        if self.averaged > 0.0 {
+            self.averaged += 1.0;
+            if 1.0 / (self.averaged + 1.0) <= g.k_mag {
+                self.averaged = 0.0;
+            }
+        }
+        if !self.disturbed && !outlier && gyro_norm >= MAG_DELAY_MIN_GYRO && dt > 0.0 {
+            self.delay.update(wrap(raw - self.delta), slope, dt);
         }
         self.delta = wrap(self.delta + k * innovation);
         HeadingUpdate::Corrected(k)
@@ -205,6 +309,9 @@ impl Heading {
             disturbed: r.flag()?,
             undisturbed_s: r.f64()?,
             rejected_s: r.f64()?,
+            // Saved at the end of the filter's layout (see `Filter::load`).
+            averaged: 0.0,
+            delay: MagDelay::default(),
         })
     }
 }

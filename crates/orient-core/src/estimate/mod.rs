@@ -187,11 +187,19 @@ impl Filter {
     /// One usable magnetometer sample (`marg`): the hard-iron fit, then the
     /// heading (once the tilt-corrected attitude `q6` exists). Returns the
     /// heading correction's gain if the heading was corrected.
-    fn mag_step(&mut self, m: &Vec3, q6: Option<&Quat>, rate: f64, dt: f64) -> Option<f64> {
+    /// `w`: the body rate (rad/s).
+    fn mag_step(&mut self, m: &Vec3, q6: Option<&Quat>, w: &Vec3, dt: f64) -> Option<f64> {
         let g = self.gains;
+        let rate = w.norm();
         self.hard_iron.step(m, rate, dt);
-        let m6 = rotate(q6?, &self.hard_iron.correct(m));
-        match self.heading.step(&m6, rate, self.cov.heading, dt, &g) {
+        let q6 = q6?;
+        let mc = self.hard_iron.correct(m);
+        let m6 = rotate(q6, &mc);
+        let turn = rotate(q6, &mc.cross(w));
+        match self
+            .heading
+            .step(&m6, &turn, rate, self.cov.heading, self.cov.incl, dt, &g)
+        {
             HeadingUpdate::Started => {
                 self.cov.heading = HEADING_INIT * HEADING_INIT;
                 None
@@ -212,6 +220,8 @@ impl Filter {
         self.heading.save(w);
         self.cov.save(w);
         self.hard_iron.save(w);
+        w.push(self.heading.averaged);
+        self.heading.delay.save(w);
     }
 
     fn load(r: &mut Reader<'_>) -> Option<Self> {
@@ -228,6 +238,13 @@ impl Filter {
         } else {
             HardIron::load(r)?
         };
+        // And one saved before the heading's start averaging, here (it
+        // continues at the regular gain).
+        let mut heading = heading;
+        if !r.is_empty() {
+            heading.averaged = r.f64()?;
+            heading.delay = heading::MagDelay::load(r)?;
+        }
         Some(Self {
             gains,
             bias,
@@ -417,8 +434,9 @@ impl Estimator {
         let mag = s
             .mag
             .filter(|m| self.config.kind == EstimatorKind::Marg && is_usable(m));
-        let rate = self.prop.body_rate().norm();
-        let k_heading = mag.and_then(|m| f.mag_step(&m, q6.as_ref(), rate, dt));
+        let w = self.prop.body_rate();
+        let rate = w.norm();
+        let k_heading = mag.and_then(|m| f.mag_step(&m, q6.as_ref(), &w, dt));
         if let (true, Some(r)) = (fused, r6.as_ref()) {
             // The diagonal of R P Rᵀ: the heading rotation about z leaves its
             // zz entry and xx + yy unchanged, so the tilt-corrected R serves.
@@ -485,5 +503,59 @@ impl Estimator {
                 && (self.f.heading.disturbed || self.f.hard_iron.active),
             orientation_covariance: fused.then(|| self.f.cov.matrix()),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::integrate::Integrator;
+    use crate::rotation::from_rotation_vector;
+
+    /// Yaw and roll swinging back and forth (about 1.3 and 0.45 rad/s).
+    fn swing(t: f64) -> Quat {
+        let yaw = from_rotation_vector(&Vec3::new(0.0, 0.0, (1.3 * t).sin()));
+        let roll = from_rotation_vector(&Vec3::new(0.5 * (0.9 * t).sin(), 0.0, 0.0));
+        mul(&yaw, &roll)
+    }
+
+    /// The delay a `marg` estimator finds after 90 s of `swing` whose
+    /// magnetometer reads the field of `delay_s` earlier.
+    fn estimated_delay(delay_s: f64) -> f64 {
+        let field = Vec3::new(0.0, 15.0, -45.0); // dip 72°, as in BROAD's lab
+        let mut e = Estimator::new(EstimatorConfig {
+            kind: EstimatorKind::Marg,
+            propagator: PropagatorConfig {
+                integrator: Integrator::Coning,
+                frame: GyroFrame::Body,
+                max_gap_ns: 1_000_000_000,
+            },
+            rate_sample: RateSample::Instant,
+            gyro_bias: Vec3::zeros(),
+            estimate_bias: true,
+            initial_attitude: None,
+        });
+        for k in 0..18_000u64 {
+            let t = k as f64 / 200.0;
+            let q = swing(t);
+            let s = ImuSample {
+                t_ns: k * 5_000_000,
+                gyro: orient_testkit::numeric_body_rate(swing, t),
+                acc: Some(rotate(&conj(&q), &Vec3::new(0.0, 0.0, 9.81))),
+                mag: Some(rotate(&conj(&swing(t - delay_s)), &field)),
+            };
+            e.step(&s).unwrap();
+        }
+        e.f.heading.delay.tau
+    }
+
+    #[test]
+    fn the_magnetometer_delay_is_found_and_none_is_found_where_there_is_none() {
+        let found = estimated_delay(0.015);
+        assert!((found - 0.015).abs() < 0.002, "found {found} s for 15 ms");
+        let found = estimated_delay(0.0);
+        assert!(found.abs() < 0.002, "found {found} s for none");
+        let found = estimated_delay(-0.01);
+        assert!((found + 0.01).abs() < 0.002, "found {found} s for −10 ms");
     }
 }

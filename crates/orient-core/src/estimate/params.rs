@@ -62,6 +62,17 @@ pub(crate) const MAG_MAX_REJECTION_S: f64 = 60.0;
 /// faster the rejection budget refills while undisturbed.
 pub(crate) const MAG_REJECTION_FACTOR: f64 = 2.0;
 
+/// Magnetometer delay: the estimate remembers this much time of accepted
+/// samples in motion (s).
+pub(crate) const MAG_DELAY_MEMORY_S: f64 = 60.0;
+/// Magnetometer delay: samples count from this rate on (rad/s).
+pub(crate) const MAG_DELAY_MIN_GYRO: f64 = 30.0 * DEG;
+/// Magnetometer delay: prior weight towards 0, as Σ slope² dt ((rad/s)² s:
+/// two seconds of the field's heading turning at 1 rad/s).
+pub(crate) const MAG_DELAY_PRIOR: f64 = 2.0;
+/// Magnetometer delay: the largest delay (either way) estimated (s).
+pub(crate) const MAG_DELAY_MAX_S: f64 = 0.05;
+
 /// Hard iron: the sphere fit forgets per angle turned (rad; two turns): a
 /// magnet put on (or taken off) is followed within about this much turning.
 pub(crate) const HARD_IRON_TURN_RAD: f64 = 4.0 * PI;

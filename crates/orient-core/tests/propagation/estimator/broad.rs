@@ -29,12 +29,12 @@ fn trials() -> Vec<Trial> {
 /// Per trial (name prefix): bounds on marg total, imu inclination (degrees).
 /// Measured values + about 3 %.
 const BOUNDS: [(&str, f64, f64); 7] = [
-    ("02_", 1.42, 0.43),
-    ("07_", 1.68, 1.05),
+    ("02_", 1.28, 0.43),
+    ("07_", 1.64, 1.05),
     ("11_", 0.97, 0.43),
-    ("21_", 3.99, 1.76),
-    ("26_", 1.86, 0.58),
-    ("28_", 2.20, 1.27),
+    ("21_", 3.18, 1.76),
+    ("26_", 1.90, 0.58),
+    ("28_", 2.73, 1.27),
     ("33_", 0.89, 0.56),
 ];
 
@@ -94,7 +94,7 @@ fn broad_marg_and_imu_accuracy_and_nees() {
     if trials.len() == 7 {
         let (mm, mi) = (sum_marg / 7.0, sum_imu / 7.0);
         eprintln!("means: marg total {mm:.3}, imu inclination {mi:.3}");
-        assert!(mm < 1.86, "marg mean total {mm}");
+        assert!(mm < 1.80, "marg mean total {mm}");
         assert!(mi < 0.87, "imu mean inclination {mi}");
     }
 }
