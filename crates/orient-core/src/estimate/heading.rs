@@ -159,14 +159,14 @@ impl Heading {
     /// One magnetometer sample `m` in the tilt-corrected frame (hard-iron
     /// corrected) and `turn`, `m × ω` in that frame (how the field moves in
     /// the body, per second, as the body turns at `ω`); `gyro_norm` the
-    /// current rate (rad/s); `dt` the interval (s).
+    /// current rate (rad/s); the heading's and the inclination's variance
+    /// (rad²); `dt` the interval (s).
     pub(crate) fn step(
         &mut self,
         m: &Vec3,
         turn: &Vec3,
         gyro_norm: f64,
-        heading_var: f64,
-        incl_var: f64,
+        (heading_var, incl_var): (f64, f64),
         dt: f64,
         g: &Gains,
     ) -> HeadingUpdate {

@@ -198,7 +198,7 @@ impl Filter {
         let turn = rotate(q6, &mc.cross(w));
         match self
             .heading
-            .step(&m6, &turn, rate, self.cov.heading, self.cov.incl, dt, &g)
+            .step(&m6, &turn, rate, (self.cov.heading, self.cov.incl), dt, &g)
         {
             HeadingUpdate::Started => {
                 self.cov.heading = HEADING_INIT * HEADING_INIT;
