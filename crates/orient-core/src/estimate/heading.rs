@@ -41,10 +41,30 @@ pub(crate) struct Heading {
     /// included), counted while their mean is the better estimate: the
     /// gain is `max(1/n, k_mag)`, so the start is the running mean of the
     /// first samples instead of the first alone.
-    pub averaged: f64,
+    pub averaged: u32,
     /// The magnetometer's delay behind the gyro, estimated (see
     /// [`MagDelay`]).
     pub delay: MagDelay,
+    /// `tan²` of the reference dip, rounded to [`DIP_STEP`], and that
+    /// rounded dip's index: a cache of a function of the reference alone
+    /// (not saved: a restored estimator computes the same values).
+    tan2_dip: (i32, f32),
+}
+
+/// The resolution of the dip whose `tan²` the heading gate uses (rad).
+const DIP_STEP: f64 = 1.0 / 4096.0;
+
+impl Heading {
+    /// `tan²` of the reference dip (rounded to [`DIP_STEP`]), cached.
+    fn tan2_dip(&mut self) -> f64 {
+        // A dip is within ±π/2, so the index within ±6434.
+        let index = (self.reference[1] / DIP_STEP).round() as i32;
+        if index != self.tan2_dip.0 {
+            let t = (f64::from(index) * DIP_STEP).tan();
+            self.tan2_dip = (index, (t * t) as f32);
+        }
+        f64::from(self.tan2_dip.1)
+    }
 }
 
 /// The magnetometer's time offset behind the gyro, estimated online.
@@ -151,8 +171,9 @@ impl Heading {
             disturbed: false,
             undisturbed_s: 0.0,
             rejected_s: 0.0,
-            averaged: 0.0,
+            averaged: 0,
             delay: MagDelay::default(),
+            tan2_dip: (i32::MIN, 0.0),
         }
     }
 
@@ -203,7 +224,7 @@ impl Heading {
         if !self.started {
             self.delta = measured;
             self.started = true;
-            self.averaged = 1.0;
+            self.averaged = 1;
             return HeadingUpdate::Started;
         }
         self.detect(gyro_norm, dt, g);
@@ -214,14 +235,13 @@ impl Heading {
         // One sample's heading is off by its own noise and by the tilt
         // error, which turns a field of dip θ by about tan θ times as much
         // about the vertical (a steep field, 72° in BROAD's lab: 3×).
-        let tan_dip = self.reference[1].tan();
         let gate = MAG_GATE_SIGMAS
             * MAG_GATE_SIGMAS
-            * (heading_var + MAG_HEADING_NOISE * MAG_HEADING_NOISE + tan_dip * tan_dip * incl_var);
+            * (heading_var + MAG_HEADING_NOISE * MAG_HEADING_NOISE + self.tan2_dip() * incl_var);
         let outlier = innovation * innovation > gate;
         let mut k = g.k_mag;
-        if self.averaged > 0.0 {
-            let mean = 1.0 / (self.averaged + 1.0);
+        if self.averaged > 0 {
+            let mean = 1.0 / (f64::from(self.averaged) + 1.0);
             if mean > k {
                 k = mean;
             }
@@ -235,10 +255,10 @@ impl Heading {
         } else {
             self.rejected_s = (self.rejected_s - MAG_REJECTION_FACTOR * dt).max(0.0);
         }
-        if self.averaged > 0.0 {
-            self.averaged += 1.0;
-            if 1.0 / (self.averaged + 1.0) <= g.k_mag {
-                self.averaged = 0.0;
+        if self.averaged > 0 {
+            self.averaged += 1;
+            if 1.0 / (f64::from(self.averaged) + 1.0) <= g.k_mag {
+                self.averaged = 0;
             }
         }
         if !self.disturbed && !outlier && gyro_norm >= MAG_DELAY_MIN_GYRO && dt > 0.0 {
@@ -310,8 +330,9 @@ impl Heading {
             undisturbed_s: r.f64()?,
             rejected_s: r.f64()?,
             // Saved at the end of the filter's layout (see `Filter::load`).
-            averaged: 0.0,
+            averaged: 0,
             delay: MagDelay::default(),
+            tan2_dip: (i32::MIN, 0.0),
         })
     }
 }

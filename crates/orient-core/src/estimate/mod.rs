@@ -220,7 +220,7 @@ impl Filter {
         self.heading.save(w);
         self.cov.save(w);
         self.hard_iron.save(w);
-        w.push(self.heading.averaged);
+        w.push(f64::from(self.heading.averaged));
         self.heading.delay.save(w);
     }
 
@@ -242,7 +242,12 @@ impl Filter {
         // continues at the regular gain).
         let mut heading = heading;
         if !r.is_empty() {
-            heading.averaged = r.f64()?;
+            let n = r.f64()?;
+            // A count (exact in an f64); anything else is foreign.
+            if !(0.0..=f64::from(u32::MAX)).contains(&n) || n.fract() != 0.0 {
+                return None;
+            }
+            heading.averaged = n as u32;
             heading.delay = heading::MagDelay::load(r)?;
         }
         Some(Self {
