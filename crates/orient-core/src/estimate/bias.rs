@@ -57,11 +57,18 @@ impl BiasFilter {
     pub(crate) fn motion_update(&mut self, h: &Matrix2x3<f64>, nu: Vector2<f64>) {
         let w = BIAS_MOTION_NOISE * BIAS_MOTION_NOISE;
         let nu = nu.map(|x| x.clamp(-BIAS_CLIP, BIAS_CLIP));
+        // P Hᵀ, and S = H P Hᵀ + w I inverted in closed form (2×2).
         let pht = self.p * h.transpose();
-        let s = h * pht + Matrix2::from_diagonal_element(w);
-        let Some(s_inv) = s.try_inverse() else { return };
+        let s = h * pht;
+        let (a, b, d) = (s[(0, 0)] + w, s[(0, 1)], s[(1, 1)] + w);
+        let det = a * d - b * b;
+        if !(det > 0.0) {
+            return;
+        }
+        let s_inv = Matrix2::new(d, -b, -b, a) / det;
         let k = pht * s_inv;
-        self.apply(k * nu, (Matrix3::identity() - k * h) * self.p);
+        // (I − K H) P = P − K (P Hᵀ)ᵀ, P being symmetric.
+        self.apply(k * nu, self.p - k * pht.transpose());
     }
 
     fn apply(&mut self, db: Vec3, p: Matrix3<f64>) {

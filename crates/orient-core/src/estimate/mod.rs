@@ -188,14 +188,15 @@ impl Filter {
     /// heading (once the tilt-corrected attitude `q6` exists). Returns the
     /// heading correction's gain if the heading was corrected.
     /// `w`: the body rate (rad/s).
-    fn mag_step(&mut self, m: &Vec3, q6: Option<&Quat>, w: &Vec3, dt: f64) -> Option<f64> {
+    /// `r6`: the tilt-corrected attitude's matrix.
+    fn mag_step(&mut self, m: &Vec3, r6: Option<&Matrix3<f64>>, w: &Vec3, dt: f64) -> Option<f64> {
         let g = self.gains;
         let rate = w.norm();
         self.hard_iron.step(m, rate, dt);
-        let q6 = q6?;
+        let r6 = r6?;
         let mc = self.hard_iron.correct(m);
-        let m6 = rotate(q6, &mc);
-        let turn = rotate(q6, &mc.cross(w));
+        let m6 = r6 * mc;
+        let turn = r6 * mc.cross(w);
         match self
             .heading
             .step(&m6, &turn, rate, (self.cov.heading, self.cov.incl), dt, &g)
@@ -441,7 +442,7 @@ impl Estimator {
             .filter(|m| self.config.kind == EstimatorKind::Marg && is_usable(m));
         let w = self.prop.body_rate();
         let rate = w.norm();
-        let k_heading = mag.and_then(|m| f.mag_step(&m, q6.as_ref(), &w, dt));
+        let k_heading = mag.and_then(|m| f.mag_step(&m, r6.as_ref(), &w, dt));
         if let (true, Some(r)) = (fused, r6.as_ref()) {
             // The diagonal of R P Rᵀ: the heading rotation about z leaves its
             // zz entry and xx + yy unchanged, so the tilt-corrected R serves.
