@@ -9,7 +9,7 @@ use super::params::{
 };
 use super::persist::{Reader, push_vec3};
 use crate::quat::Vec3;
-use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2};
+use nalgebra::{Matrix2x3, Matrix3, Vector2};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct BiasFilter {
@@ -57,18 +57,34 @@ impl BiasFilter {
     pub(crate) fn motion_update(&mut self, h: &Matrix2x3<f64>, nu: Vector2<f64>) {
         let w = BIAS_MOTION_NOISE * BIAS_MOTION_NOISE;
         let nu = nu.map(|x| x.clamp(-BIAS_CLIP, BIAS_CLIP));
-        // P Hᵀ, and S = H P Hᵀ + w I inverted in closed form (2×2).
-        let pht = self.p * h.transpose();
-        let s = h * pht;
-        let (a, b, d) = (s[(0, 0)] + w, s[(0, 1)], s[(1, 1)] + w);
+        // Written out for the symmetric P: u, v = P h₀ᵀ, P h₁ᵀ (the columns
+        // of P Hᵀ); S = H P Hᵀ + w I, inverted in closed form (2×2);
+        // K = P Hᵀ S⁻¹; P ← P − K (P Hᵀ)ᵀ, kept symmetric.
+        let p = &self.p;
+        let (h0, h1) = (h.row(0), h.row(1));
+        let u = p * h0.transpose();
+        let v = p * h1.transpose();
+        let a = h0.dot(&u.transpose()) + w;
+        let b = h0.dot(&v.transpose());
+        let d = h1.dot(&v.transpose()) + w;
         let det = a * d - b * b;
         if !(det > 0.0) {
             return;
         }
-        let s_inv = Matrix2::new(d, -b, -b, a) / det;
-        let k = pht * s_inv;
-        // (I − K H) P = P − K (P Hᵀ)ᵀ, P being symmetric.
-        self.apply(k * nu, self.p - k * pht.transpose());
+        let inv = 1.0 / det;
+        let (s00, s01, s11) = (d * inv, -b * inv, a * inv);
+        let k0 = u * s00 + v * s01;
+        let k1 = u * s01 + v * s11;
+        let db = k0 * nu.x + k1 * nu.y;
+        let mut next = *p;
+        for i in 0..3 {
+            for j in i..3 {
+                let x = p[(i, j)] - (k0[i] * u[j] + k1[i] * v[j]);
+                next[(i, j)] = x;
+                next[(j, i)] = x;
+            }
+        }
+        self.apply(db, next);
     }
 
     fn apply(&mut self, db: Vec3, p: Matrix3<f64>) {

@@ -57,8 +57,9 @@ const DIP_STEP: f64 = 1.0 / 4096.0;
 impl Heading {
     /// `tan²` of the reference dip (rounded to [`DIP_STEP`]), cached.
     fn tan2_dip(&mut self) -> f64 {
-        // A dip is within ±π/2, so the index within ±6434.
-        let index = (self.reference[1] / DIP_STEP).round() as i32;
+        // A dip is within ±π/2, so the index within ±6434: shifted to be
+        // positive, truncation rounds it (a cast, not a libm call).
+        let index = (self.reference[1] / DIP_STEP + 8192.5) as i32 - 8192;
         if index != self.tan2_dip.0 {
             let t = (f64::from(index) * DIP_STEP).tan();
             self.tan2_dip = (index, (t * t) as f32);
