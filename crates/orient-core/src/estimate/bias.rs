@@ -68,7 +68,7 @@ impl BiasFilter {
         let b = h0.dot(&v.transpose());
         let d = h1.dot(&v.transpose()) + w;
         let det = a * d - b * b;
-        if !(det > 0.0) {
+        if det.is_nan() || det <= 0.0 {
             return;
         }
         let inv = 1.0 / det;
