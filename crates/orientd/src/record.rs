@@ -737,14 +737,19 @@ mod tests {
         }
     }
 
-    /// The data of every message on a samples topic of the one file in `dir`.
-    fn samples_messages(dir: &Path) -> Vec<Vec<u8>> {
+    /// The bytes of the one file in `dir`.
+    fn the_file(dir: &Path) -> Vec<u8> {
         let files: Vec<PathBuf> = std::fs::read_dir(dir)
             .expect("dir")
             .map(|e| e.expect("entry").path())
             .collect();
         assert_eq!(files.len(), 1, "{files:?}");
-        let bytes = std::fs::read(&files[0]).expect("read");
+        std::fs::read(&files[0]).expect("read")
+    }
+
+    /// The data of every message on a samples topic of the one file in `dir`.
+    fn samples_messages(dir: &Path) -> Vec<Vec<u8>> {
+        let bytes = the_file(dir);
         mcap::MessageStream::new(&bytes)
             .expect("mcap")
             .map(|m| m.expect("message"))
@@ -793,12 +798,7 @@ mod tests {
 
     /// The samples channels of the one file in `dir`: (epoch, integrator, t_ns of each message).
     fn samples_channels(dir: &Path) -> Vec<(String, String, Vec<u64>)> {
-        let files: Vec<PathBuf> = std::fs::read_dir(dir)
-            .expect("dir")
-            .map(|e| e.expect("entry").path())
-            .collect();
-        assert_eq!(files.len(), 1, "{files:?}");
-        let bytes = std::fs::read(&files[0]).expect("read");
+        let bytes = the_file(dir);
         let mut out: Vec<(u16, String, String, Vec<u64>)> = Vec::new();
         for m in mcap::MessageStream::new(&bytes).expect("mcap") {
             let m = m.expect("message");
