@@ -10,9 +10,9 @@
 //! becomes the reference (recovery: a magnet that stays, a new room).
 
 use super::params::{
-    Gains, MAG_DELAY_MAX_S, MAG_DELAY_MEMORY_S, MAG_DELAY_MIN_GYRO, MAG_DELAY_PRIOR, MAG_DIP_TH,
-    MAG_GATE_SIGMAS, MAG_HEADING_NOISE, MAG_MAX_REJECTION_S, MAG_MIN_UNDISTURBED_S,
-    MAG_NEW_MIN_GYRO, MAG_NEW_S, MAG_NORM_TH, MAG_REJECTION_FACTOR,
+    Gains, MAG_DELAY_MAX_S, MAG_DELAY_MAX_TURN, MAG_DELAY_MEMORY_S, MAG_DELAY_MIN_GYRO,
+    MAG_DELAY_PRIOR, MAG_DIP_TH, MAG_GATE_SIGMAS, MAG_HEADING_NOISE, MAG_MAX_REJECTION_S,
+    MAG_MIN_UNDISTURBED_S, MAG_NEW_MIN_GYRO, MAG_NEW_S, MAG_NORM_TH, MAG_REJECTION_FACTOR,
 };
 use super::persist::{Reader, push_flag};
 use crate::quat::Vec3;
@@ -201,7 +201,15 @@ impl Heading {
         // by the magnetometer's delay (at its own norm).
         let slope = (m.y * turn.x - m.x * turn.y) / (horizontal * horizontal);
         let raw = m.x.atan2(m.y);
-        let ahead = m + turn * self.delay.tau;
+        // The forward move is first order in τ|ω|: it is capped at
+        // MAG_DELAY_MAX_TURN (a saturated or spinning gyro).
+        let shift = self.delay.tau * gyro_norm;
+        let tau = if shift.abs() > MAG_DELAY_MAX_TURN {
+            self.delay.tau * (MAG_DELAY_MAX_TURN / shift.abs())
+        } else {
+            self.delay.tau
+        };
+        let ahead = m + turn * tau;
         let m = &(ahead * (norm / ahead.norm()));
         if !m.iter().all(|c| c.is_finite()) {
             return HeadingUpdate::Rejected;

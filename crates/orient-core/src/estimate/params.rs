@@ -72,6 +72,9 @@ pub(crate) const MAG_DELAY_MIN_GYRO: f64 = 30.0 * DEG;
 pub(crate) const MAG_DELAY_PRIOR: f64 = 2.0;
 /// Magnetometer delay: the largest delay (either way) estimated (s).
 pub(crate) const MAG_DELAY_MAX_S: f64 = 0.05;
+/// Magnetometer delay: the largest turn the field is moved forward by (rad;
+/// the move is first order in it).
+pub(crate) const MAG_DELAY_MAX_TURN: f64 = 0.3;
 
 /// Hard iron: the sphere fit forgets per angle turned (rad; two turns): a
 /// magnet put on (or taken off) is followed within about this much turning.
