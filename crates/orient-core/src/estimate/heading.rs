@@ -12,7 +12,8 @@
 use super::params::{
     Gains, MAG_DELAY_MAX_S, MAG_DELAY_MAX_TURN, MAG_DELAY_MEMORY_S, MAG_DELAY_MIN_GYRO,
     MAG_DELAY_PRIOR, MAG_DIP_TH, MAG_GATE_SIGMAS, MAG_HEADING_NOISE, MAG_MAX_REJECTION_S,
-    MAG_MIN_UNDISTURBED_S, MAG_NEW_MIN_GYRO, MAG_NEW_S, MAG_NORM_TH, MAG_REJECTION_FACTOR,
+    MAG_MIN_UNDISTURBED_S, MAG_NEW_MIN_GYRO, MAG_NEW_S, MAG_NORM_TH, MAG_PROVEN_S,
+    MAG_REJECTION_FACTOR, MAG_UNPROVEN_FACTOR,
 };
 use super::persist::{Reader, push_flag};
 use crate::quat::Vec3;
@@ -42,13 +43,18 @@ pub(crate) struct Heading {
     /// gain is `max(1/n, k_mag)`, so the start is the running mean of the
     /// first samples instead of the first alone.
     pub averaged: u32,
+    /// How long the field has held (undisturbed) while the body moved since
+    /// the start (s), up to [`MAG_PROVEN_S`]: a field seen only from one
+    /// orientation cannot be told from a local disturbance, so until then
+    /// the heading follows it at a reduced gain.
+    pub proven_s: f32,
     /// The magnetometer's delay behind the gyro, estimated (see
     /// [`MagDelay`]).
     pub delay: MagDelay,
     /// `tan²` of the reference dip, rounded to [`DIP_STEP`], and that
     /// rounded dip's index: a cache of a function of the reference alone
     /// (not saved: a restored estimator computes the same values).
-    tan2_dip: (i32, f32),
+    tan2_dip: (i16, f32),
 }
 
 /// The resolution of the dip whose `tan²` the heading gate uses (rad).
@@ -59,7 +65,7 @@ impl Heading {
     fn tan2_dip(&mut self) -> f64 {
         // A dip is within ±π/2, so the index within ±6434: shifted to be
         // positive, truncation rounds it (a cast, not a libm call).
-        let index = (self.reference[1] / DIP_STEP + 8192.5) as i32 - 8192;
+        let index = ((self.reference[1] / DIP_STEP + 8192.5) as i32 - 8192) as i16;
         if index != self.tan2_dip.0 {
             let t = (f64::from(index) * DIP_STEP).tan();
             self.tan2_dip = (index, (t * t) as f32);
@@ -173,8 +179,9 @@ impl Heading {
             undisturbed_s: 0.0,
             rejected_s: 0.0,
             averaged: 0,
+            proven_s: 0.0,
             delay: MagDelay::default(),
-            tan2_dip: (i32::MIN, 0.0),
+            tan2_dip: (i16::MIN, 0.0),
         }
     }
 
@@ -253,6 +260,17 @@ impl Heading {
             let mean = 1.0 / (f64::from(self.averaged) + 1.0);
             if mean > k {
                 k = mean;
+            }
+        }
+        // (An f32: seconds up to 10 in steps of a sample interval.)
+        if self.proven_s < MAG_PROVEN_S as f32 {
+            if self.disturbed {
+                self.proven_s = 0.0;
+            } else if gyro_norm >= MAG_NEW_MIN_GYRO {
+                self.proven_s += dt as f32;
+            }
+            if self.averaged == 0 {
+                k /= MAG_UNPROVEN_FACTOR;
             }
         }
         if self.disturbed || outlier {
@@ -340,8 +358,9 @@ impl Heading {
             rejected_s: r.f64()?,
             // Saved at the end of the filter's layout (see `Filter::load`).
             averaged: 0,
+            proven_s: MAG_PROVEN_S as f32,
             delay: MagDelay::default(),
-            tan2_dip: (i32::MIN, 0.0),
+            tan2_dip: (i16::MIN, 0.0),
         })
     }
 }

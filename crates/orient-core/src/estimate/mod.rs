@@ -222,6 +222,7 @@ impl Filter {
         self.cov.save(w);
         self.hard_iron.save(w);
         w.push(f64::from(self.heading.averaged));
+        w.push(f64::from(self.heading.proven_s));
         self.heading.delay.save(w);
     }
 
@@ -249,6 +250,8 @@ impl Filter {
                 return None;
             }
             heading.averaged = n as u32;
+            // Written from an f32, so exactly one.
+            heading.proven_s = r.f64()? as f32;
             heading.delay = heading::MagDelay::load(r)?;
         }
         Some(Self {

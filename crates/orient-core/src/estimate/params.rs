@@ -55,6 +55,13 @@ pub(crate) const MAG_MIN_UNDISTURBED_S: f64 = 0.5;
 pub(crate) const MAG_NEW_S: f64 = 20.0;
 /// Magnetometer: the rate that counts as moving for [`MAG_NEW_S`] (rad/s).
 pub(crate) const MAG_NEW_MIN_GYRO: f64 = 20.0 * DEG;
+/// Magnetometer: the start field is trusted in full once it has held this
+/// long while the body moved (s): seen from one orientation only, a field
+/// cannot be told from a local disturbance (VQF waits 5 s of motion before
+/// it takes a start field as its reference).
+pub(crate) const MAG_PROVEN_S: f64 = 10.0;
+/// Magnetometer: the heading gain's divisor until then.
+pub(crate) const MAG_UNPROVEN_FACTOR: f64 = 2.0;
 /// Magnetometer: the longest stretch without heading correction during a
 /// disturbance (s); after it the heading is corrected at a reduced gain.
 pub(crate) const MAG_MAX_REJECTION_S: f64 = 60.0;

@@ -396,7 +396,7 @@ fn an_estimator_is_a_fixed_size_value() {
     // No heap: its whole state is inline (ARCHITECTURE.md states the size).
     let size = std::mem::size_of::<Estimator>();
     eprintln!("size_of::<Estimator>() = {size} bytes");
-    assert!(size <= 1088, "{size} bytes");
+    assert!(size <= 1096, "{size} bytes");
 }
 
 #[test]
