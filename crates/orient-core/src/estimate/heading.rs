@@ -10,10 +10,10 @@
 //! becomes the reference (recovery: a magnet that stays, a new room).
 
 use super::params::{
-    Gains, MAG_DELAY_MAX_S, MAG_DELAY_MAX_TURN, MAG_DELAY_MEMORY_S, MAG_DELAY_MIN_GYRO,
-    MAG_DELAY_PRIOR, MAG_DIP_TH, MAG_GATE_SIGMAS, MAG_HEADING_NOISE, MAG_MAX_REJECTION_S,
-    MAG_MIN_UNDISTURBED_S, MAG_NEW_MIN_GYRO, MAG_NEW_S, MAG_NORM_TH, MAG_PROVEN_S,
-    MAG_REJECTION_FACTOR, MAG_UNPROVEN_FACTOR,
+    Gains, MAG_DELAY_MAX_S, MAG_DELAY_MAX_TURN, MAG_DELAY_MEAN_S, MAG_DELAY_MEMORY_S,
+    MAG_DELAY_MIN_GYRO, MAG_DELAY_PRIOR, MAG_DIP_TH, MAG_GATE_SIGMAS, MAG_HEADING_NOISE,
+    MAG_MAX_REJECTION_S, MAG_MIN_UNDISTURBED_S, MAG_NEW_MIN_GYRO, MAG_NEW_S, MAG_NORM_TH,
+    MAG_PROVEN_S, MAG_REJECTION_FACTOR, MAG_UNPROVEN_FACTOR,
 };
 use super::persist::{Reader, push_flag};
 use crate::quat::Vec3;
@@ -89,12 +89,17 @@ impl Heading {
 /// ±[`MAG_DELAY_MAX_S`]: a sensor without a delay keeps `τ ≈ 0`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub(crate) struct MagDelay {
-    /// −Σ innovation · slope · dt, forgotten (rad²).
+    /// −Σ innovation · slope · dt, forgotten (rad²), of the deviations from
+    /// the means below.
     num: f64,
     /// Σ slope² · dt, forgotten ((rad/s)² s).
     den: f64,
-    /// The current estimate (s).
-    pub tau: f64,
+    /// The low-passed innovation and slope (over [`MAG_DELAY_MEAN_S`]):
+    /// the fit takes only their deviations from these, so a slowly varying
+    /// heading error, or a turn that keeps one direction, does not pass for
+    /// a delay. (f32: means of quantities that are fitted, not integrated.)
+    mean_innovation: f32,
+    mean_slope: f32,
 }
 
 impl MagDelay {
@@ -107,25 +112,44 @@ impl MagDelay {
         // does not follow the slope (which changes sign as the body turns
         // back and forth). Each sample weighs its interval.
         let keep = 1.0 - (dt / MAG_DELAY_MEMORY_S).min(1.0);
+        let k = (dt / MAG_DELAY_MEAN_S).min(1.0);
+        let mi = f64::from(self.mean_innovation);
+        let mi = mi + k * (innovation - mi);
+        let ms = f64::from(self.mean_slope);
+        let ms = ms + k * (slope - ms);
+        self.mean_innovation = mi as f32;
+        self.mean_slope = ms as f32;
+        let (innovation, slope) = (innovation - mi, slope - ms);
         self.num = keep * self.num - innovation * slope * dt;
         self.den = keep * self.den + slope * slope * dt;
+    }
+
+    /// The current estimate (s).
+    pub(crate) fn tau(&self) -> f64 {
         let tau = self.num / (self.den + MAG_DELAY_PRIOR);
-        self.tau = if tau.is_finite() {
+        if tau.is_finite() {
             tau.clamp(-MAG_DELAY_MAX_S, MAG_DELAY_MAX_S)
         } else {
             0.0
-        };
+        }
     }
 
     pub(crate) fn save(&self, w: &mut Vec<f64>) {
-        w.extend_from_slice(&[self.num, self.den, self.tau]);
+        w.extend_from_slice(&[
+            self.num,
+            self.den,
+            f64::from(self.mean_innovation),
+            f64::from(self.mean_slope),
+        ]);
     }
 
     pub(crate) fn load(r: &mut Reader<'_>) -> Option<Self> {
         Some(Self {
             num: r.f64()?,
             den: r.f64()?,
-            tau: r.f64()?,
+            // Written from f32s, so exactly one each.
+            mean_innovation: r.f64()? as f32,
+            mean_slope: r.f64()? as f32,
         })
     }
 }
@@ -210,11 +234,12 @@ impl Heading {
         let raw = m.x.atan2(m.y);
         // The forward move is first order in τ|ω|: it is capped at
         // MAG_DELAY_MAX_TURN (a saturated or spinning gyro).
-        let shift = self.delay.tau * gyro_norm;
+        let tau = self.delay.tau();
+        let shift = tau * gyro_norm;
         let tau = if shift.abs() > MAG_DELAY_MAX_TURN {
-            self.delay.tau * (MAG_DELAY_MAX_TURN / shift.abs())
+            tau * (MAG_DELAY_MAX_TURN / shift.abs())
         } else {
-            self.delay.tau
+            tau
         };
         let ahead = m + turn * tau;
         let m = &(ahead * (norm / ahead.norm()));

@@ -555,7 +555,7 @@ mod tests {
             };
             e.step(&s).unwrap();
         }
-        e.f.heading.delay.tau
+        e.f.heading.delay.tau()
     }
 
     #[test]

@@ -72,6 +72,9 @@ pub(crate) const MAG_REJECTION_FACTOR: f64 = 2.0;
 /// Magnetometer delay: the estimate remembers this much time of accepted
 /// samples in motion (s).
 pub(crate) const MAG_DELAY_MEMORY_S: f64 = 60.0;
+/// Magnetometer delay: the fit uses the innovation's and the slope's
+/// deviations from their low-pass over this long (s).
+pub(crate) const MAG_DELAY_MEAN_S: f64 = 3.0;
 /// Magnetometer delay: samples count from this rate on (rad/s).
 pub(crate) const MAG_DELAY_MIN_GYRO: f64 = 30.0 * DEG;
 /// Magnetometer delay: prior weight towards 0, as Σ slope² dt ((rad/s)² s:

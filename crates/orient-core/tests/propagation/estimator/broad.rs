@@ -32,9 +32,9 @@ const BOUNDS: [(&str, f64, f64); 7] = [
     ("02_", 1.24, 0.43),
     ("07_", 1.64, 1.05),
     ("11_", 0.95, 0.43),
-    ("21_", 3.31, 1.76),
-    ("26_", 1.91, 0.58),
-    ("28_", 2.84, 1.27),
+    ("21_", 3.08, 1.76),
+    ("26_", 1.84, 0.58),
+    ("28_", 2.83, 1.27),
     ("33_", 0.92, 0.56),
 ];
 
@@ -94,7 +94,7 @@ fn broad_marg_and_imu_accuracy_and_nees() {
     if trials.len() == 7 {
         let (mm, mi) = (sum_marg / 7.0, sum_imu / 7.0);
         eprintln!("means: marg total {mm:.3}, imu inclination {mi:.3}");
-        assert!(mm < 1.83, "marg mean total {mm}");
+        assert!(mm < 1.79, "marg mean total {mm}");
         assert!(mi < 0.87, "imu mean inclination {mi}");
     }
 }
