@@ -528,6 +528,96 @@ mod tests {
         mul(&yaw, &roll)
     }
 
+    fn marg_config() -> EstimatorConfig {
+        EstimatorConfig {
+            kind: EstimatorKind::Marg,
+            propagator: PropagatorConfig {
+                integrator: Integrator::Coning,
+                frame: GyroFrame::Body,
+                max_gap_ns: 1_000_000_000,
+            },
+            rate_sample: RateSample::Instant,
+            gyro_bias: Vec3::zeros(),
+            estimate_bias: false,
+            initial_attitude: None,
+        }
+    }
+
+    /// Sample `k` (200 Hz) of the body held still at `swing(0)` before
+    /// sample `start`, then swinging from there (`swing(t − t_start)`).
+    fn swing_sample(k: u64, start: u64) -> ImuSample {
+        let t = k.saturating_sub(start) as f64 / 200.0;
+        let (q, w) = if k < start {
+            (swing(0.0), Vec3::zeros())
+        } else {
+            (swing(t), orient_testkit::numeric_body_rate(swing, t))
+        };
+        ImuSample {
+            t_ns: k * 5_000_000,
+            gyro: w,
+            acc: Some(rotate(&conj(&q), &Vec3::new(0.0, 0.0, 9.81))),
+            mag: Some(rotate(&conj(&q), &Vec3::new(0.0, 15.0, -45.0))),
+        }
+    }
+
+    /// How much of a 0.1 rad heading error, put in now, is left after 2 s
+    /// more of the body held still.
+    fn heading_error_left(e: &mut Estimator, k: &mut u64) -> f64 {
+        let before = e.f.heading.delta;
+        e.f.heading.delta += 0.1;
+        for _ in 0..400 {
+            *k += 1;
+            e.step(&swing_sample(*k, u64::MAX)).unwrap();
+        }
+        (e.f.heading.delta - before) / 0.1
+    }
+
+    #[test]
+    fn the_start_field_is_followed_at_half_gain_until_it_held_through_motion() {
+        // 12 s at rest: the start averaging is over, the field not proven.
+        let at_rest = || {
+            let mut e = Estimator::new(marg_config());
+            for k in 0..2400 {
+                e.step(&swing_sample(k, u64::MAX)).unwrap();
+            }
+            e
+        };
+        let (mut e, mut k) = (at_rest(), 2399);
+        let unproven = heading_error_left(&mut e, &mut k);
+        // The same, with the field taken as proven.
+        let (mut e, mut k) = (at_rest(), 2399);
+        e.f.heading.proven_s = params::MAG_PROVEN_S as f32;
+        let proven = heading_error_left(&mut e, &mut k);
+        // Gain k per sample: (1 − k)^400 left; τ = 9 s at 200 Hz.
+        let k_mag = -(-0.005f64 / 9.0).exp_m1();
+        let full = (1.0 - k_mag).powi(400);
+        let half = (1.0 - k_mag / 2.0).powi(400);
+        assert!(
+            (unproven - half).abs() < 0.01,
+            "unproven: {unproven} left, half gain {half}"
+        );
+        assert!(
+            (proven - full).abs() < 0.01,
+            "proven: {proven} left, full gain {full}"
+        );
+        // Motion proves it: 5 s are not enough, 20 s are (the swing turns
+        // faster than the 20 °/s that count about two thirds of the time).
+        let mut e = at_rest();
+        let mut k = 2399;
+        for (seconds, proven) in [(5, false), (15, true)] {
+            for _ in 0..200 * seconds {
+                k += 1;
+                e.step(&swing_sample(k, 2400)).unwrap();
+            }
+            assert_eq!(
+                e.f.heading.proven_s >= params::MAG_PROVEN_S as f32,
+                proven,
+                "after {seconds} s more of motion: {} s",
+                e.f.heading.proven_s
+            );
+        }
+    }
+
     /// The delay a `marg` estimator finds after 90 s of `swing` whose
     /// magnetometer reads the field of `delay_s` earlier.
     fn estimated_delay(delay_s: f64) -> f64 {
