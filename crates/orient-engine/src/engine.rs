@@ -205,11 +205,10 @@ impl Engine {
             *s = Stream::new(id.arc().clone(), key, self.new_epoch(), config, history);
             cell.dirty.store(true, Ordering::Release);
             let view = s.view();
-            let att = s.attitude();
-            let (change, epoch, config) = (self.change(), s.epoch, s.config);
+            let u = self.update_of(id.as_str(), &s);
             drop(s);
             drop(registry);
-            self.notify(id.as_str(), key, (change, epoch, config), att);
+            self.notify(&u);
             return Ok((view, PutOutcome::Replaced));
         }
         if registry.len() >= self.config.max_streams {
@@ -315,10 +314,9 @@ impl Engine {
         s.config.body = s.config.body.patched(patch)?;
         cell.dirty.store(true, Ordering::Release);
         let view = s.view();
-        let att = s.attitude();
-        let (change, epoch, config) = (self.change(), s.epoch, s.config);
+        let u = self.update_of(id, &s);
         drop(s);
-        self.notify(id, view.shm_key, (change, epoch, config), att);
+        self.notify(&u);
         Ok(view)
     }
 
@@ -345,13 +343,7 @@ impl Engine {
     /// As [`Engine::ingest`], addressing the stream by its shared-memory key.
     pub fn ingest_by_key(&self, shm_key: u64, samples: &[Sample]) -> Result<IngestOk, IngestError> {
         let cell = self.cell_by_key(shm_key)?;
-        self.ingest_cell(
-            &cell,
-            Batch {
-                samples,
-                encoded: None,
-            },
-        )
+        self.ingest_cell(&cell, Batch::of(samples))
     }
 
     fn cell_by_key(&self, shm_key: u64) -> Result<Arc<Cell>, NotFound> {
@@ -393,17 +385,8 @@ impl Engine {
         if self.sinks.is_empty() || samples.is_empty() {
             return Ok(ok);
         }
-        let att = s.attitude();
-        let (id, key) = (s.id.clone(), s.shm_key);
-        let (change, epoch, config) = (self.change(), s.epoch, s.config);
-        let u = Update {
-            id: &id,
-            shm_key: key,
-            change,
-            epoch,
-            config,
-            view: att,
-        };
+        let id = s.id.clone();
+        let u = self.update_of(&id, &s);
         // The batch itself while the lock is held: one stream's batches
         // reach a recording sink in the order they were applied, even from
         // two ingesting threads (see `Sink::on_samples`).
@@ -411,7 +394,7 @@ impl Engine {
             sink.on_samples(&u, &batch);
         }
         drop(s);
-        self.notify(&id, key, (change, epoch, config), att);
+        self.notify(&u);
         Ok(ok)
     }
 
@@ -420,26 +403,25 @@ impl Engine {
         self.next_change.fetch_add(1, Ordering::Relaxed)
     }
 
-    /// Tells the sinks, after the stream's lock is released (so a slow sink
-    /// never holds a stream up); `change` orders one stream's changes,
-    /// `epoch` names its incarnation, `config` is its configuration then.
-    fn notify(
-        &self,
-        id: &str,
-        shm_key: u64,
-        (change, epoch, config): (u64, u64, StreamConfig),
-        view: AttitudeView,
-    ) {
-        let u = Update {
+    /// The update a stream's change tells the sinks (call with the
+    /// stream's lock held: it takes the next change number).
+    fn update_of<'a>(&self, id: &'a str, s: &Stream) -> Update<'a> {
+        Update {
             id,
-            shm_key,
-            change,
-            epoch,
-            config,
-            view,
-        };
+            shm_key: s.shm_key,
+            change: self.change(),
+            epoch: s.epoch,
+            config: s.config,
+            view: s.attitude(),
+        }
+    }
+
+    /// Tells the sinks, after the stream's lock is released (so a slow sink
+    /// never holds a stream up); `u.change` orders one stream's changes,
+    /// `u.epoch` names its incarnation.
+    fn notify(&self, u: &Update<'_>) {
         for sink in &self.sinks {
-            sink.on_update(&u);
+            sink.on_update(u);
         }
     }
 

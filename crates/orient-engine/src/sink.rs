@@ -41,6 +41,17 @@ pub struct Batch<'a> {
     pub encoded: Option<&'a [u8]>,
 }
 
+impl<'a> Batch<'a> {
+    /// A batch of samples that came without an encoding of its own.
+    #[must_use]
+    pub fn of(samples: &'a [Sample]) -> Self {
+        Self {
+            samples,
+            encoded: None,
+        }
+    }
+}
+
 /// Receives updates from the engine. Called synchronously on the ingesting
 /// thread after the stream's lock is released (except
 /// [`Sink::on_samples`]), once per accepted batch, so an

@@ -730,13 +730,6 @@ mod tests {
         }
     }
 
-    fn samples_only(samples: &[Sample]) -> Batch<'_> {
-        Batch {
-            samples,
-            encoded: None,
-        }
-    }
-
     /// The bytes of the one file in `dir`.
     fn the_file(dir: &Path) -> Vec<u8> {
         let files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -784,7 +777,7 @@ mod tests {
                 encoded: Some(&wire),
             },
         );
-        r.on_samples(&update(1, config, 7), &samples_only(&[sample(7)]));
+        r.on_samples(&update(1, config, 7), &Batch::of(&[sample(7)]));
         r.shutdown();
         let got = samples_messages(dir.path());
         assert_eq!(got.len(), 2);
@@ -845,10 +838,10 @@ mod tests {
             ..StreamConfig::default()
         };
         for t in [1, 2] {
-            r.on_samples(&update(3, exp, t), &samples_only(&[sample(t)]));
+            r.on_samples(&update(3, exp, t), &Batch::of(&[sample(t)]));
         }
         for t in [1, 2, 3] {
-            r.on_samples(&update(9, coning, t), &samples_only(&[sample(t)]));
+            r.on_samples(&update(9, coning, t), &Batch::of(&[sample(t)]));
         }
         r.shutdown();
         assert_eq!(
