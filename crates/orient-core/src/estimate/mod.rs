@@ -185,10 +185,9 @@ impl Filter {
     }
 
     /// One usable magnetometer sample (`marg`): the hard-iron fit, then the
-    /// heading (once the tilt-corrected attitude `q6` exists). Returns the
-    /// heading correction's gain if the heading was corrected.
-    /// `w`: the body rate (rad/s).
-    /// `r6`: the tilt-corrected attitude's matrix.
+    /// heading (once the tilt-corrected attitude exists: `r6`, its matrix).
+    /// `w` is the body rate (rad/s). Returns the heading correction's gain
+    /// if the heading was corrected.
     fn mag_step(&mut self, m: &Vec3, r6: Option<&Matrix3<f64>>, w: &Vec3, dt: f64) -> Option<f64> {
         let g = self.gains;
         let rate = w.norm();
@@ -232,7 +231,7 @@ impl Filter {
         let rest = Rest::load(r)?;
         let has_incl = r.flag()?;
         let incl = Inclination::load(r)?;
-        let heading = Heading::load(r)?;
+        let mut heading = Heading::load(r)?;
         let cov = Covariance::load(r)?;
         // A state saved before the hard-iron fit existed ends here.
         let hard_iron = if r.is_empty() {
@@ -242,7 +241,6 @@ impl Filter {
         };
         // And one saved before the heading's start averaging, here (it
         // continues at the regular gain).
-        let mut heading = heading;
         if !r.is_empty() {
             let n = r.f64()?;
             // A count (exact in an f64); anything else is foreign.
@@ -424,10 +422,9 @@ impl Estimator {
                 }
             }
         }
-        // The tilt-corrected attitude and its matrix, once per sample: the
-        // bias's motion update, the magnetometer and the covariance use them.
-        let q6 = f.incl.as_ref().map(|inc| mul(&inc.q_a, &q_i));
-        let r6 = q6.as_ref().map(to_matrix);
+        // The tilt-corrected attitude's matrix, once per sample: the bias's
+        // motion update, the magnetometer and the covariance use it.
+        let r6 = f.incl.as_ref().map(|inc| to_matrix(&mul(&inc.q_a, &q_i)));
         if let (Some(c), Some(r), true) =
             (correction, r6.as_ref(), self.config.estimate_bias && !rest)
         {
@@ -528,7 +525,9 @@ mod tests {
         mul(&yaw, &roll)
     }
 
-    fn marg_config() -> EstimatorConfig {
+    /// A `marg` estimator's settings for the synthetic tests (instant
+    /// rates: `swing` is sampled at instants).
+    fn marg_config(estimate_bias: bool) -> EstimatorConfig {
         EstimatorConfig {
             kind: EstimatorKind::Marg,
             propagator: PropagatorConfig {
@@ -538,8 +537,20 @@ mod tests {
             },
             rate_sample: RateSample::Instant,
             gyro_bias: Vec3::zeros(),
-            estimate_bias: false,
+            estimate_bias,
             initial_attitude: None,
+        }
+    }
+
+    /// Sample `k` (200 Hz) of a body at attitude `q` turning at body rate
+    /// `w`, under gravity and a field of dip 72° (as in BROAD's lab), whose
+    /// magnetometer reads it at attitude `q_mag`.
+    fn imu_sample(k: u64, q: &Quat, w: Vec3, q_mag: &Quat) -> ImuSample {
+        ImuSample {
+            t_ns: k * 5_000_000,
+            gyro: w,
+            acc: Some(rotate(&conj(q), &Vec3::new(0.0, 0.0, 9.81))),
+            mag: Some(rotate(&conj(q_mag), &Vec3::new(0.0, 15.0, -45.0))),
         }
     }
 
@@ -552,12 +563,7 @@ mod tests {
         } else {
             (swing(t), orient_testkit::numeric_body_rate(swing, t))
         };
-        ImuSample {
-            t_ns: k * 5_000_000,
-            gyro: w,
-            acc: Some(rotate(&conj(&q), &Vec3::new(0.0, 0.0, 9.81))),
-            mag: Some(rotate(&conj(&q), &Vec3::new(0.0, 15.0, -45.0))),
-        }
+        imu_sample(k, &q, w, &q)
     }
 
     /// How much of a 0.1 rad heading error, put in now, is left after 2 s
@@ -576,7 +582,7 @@ mod tests {
     fn the_start_field_is_followed_at_half_gain_until_it_held_through_motion() {
         // 12 s at rest: the start averaging is over, the field not proven.
         let at_rest = || {
-            let mut e = Estimator::new(marg_config());
+            let mut e = Estimator::new(marg_config(false));
             for k in 0..2400 {
                 e.step(&swing_sample(k, u64::MAX)).unwrap();
             }
@@ -621,29 +627,12 @@ mod tests {
     /// The delay a `marg` estimator finds after 90 s of `swing` whose
     /// magnetometer reads the field of `delay_s` earlier.
     fn estimated_delay(delay_s: f64) -> f64 {
-        let field = Vec3::new(0.0, 15.0, -45.0); // dip 72°, as in BROAD's lab
-        let mut e = Estimator::new(EstimatorConfig {
-            kind: EstimatorKind::Marg,
-            propagator: PropagatorConfig {
-                integrator: Integrator::Coning,
-                frame: GyroFrame::Body,
-                max_gap_ns: 1_000_000_000,
-            },
-            rate_sample: RateSample::Instant,
-            gyro_bias: Vec3::zeros(),
-            estimate_bias: true,
-            initial_attitude: None,
-        });
+        let mut e = Estimator::new(marg_config(true));
         for k in 0..18_000u64 {
             let t = k as f64 / 200.0;
-            let q = swing(t);
-            let s = ImuSample {
-                t_ns: k * 5_000_000,
-                gyro: orient_testkit::numeric_body_rate(swing, t),
-                acc: Some(rotate(&conj(&q), &Vec3::new(0.0, 0.0, 9.81))),
-                mag: Some(rotate(&conj(&swing(t - delay_s)), &field)),
-            };
-            e.step(&s).unwrap();
+            let w = orient_testkit::numeric_body_rate(swing, t);
+            e.step(&imu_sample(k, &swing(t), w, &swing(t - delay_s)))
+                .unwrap();
         }
         e.f.heading.delay.tau()
     }
