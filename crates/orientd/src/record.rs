@@ -51,11 +51,18 @@ const QUEUE_JOBS: usize = 8192;
 /// Most sample bytes waiting for the writer (beyond it batches are dropped).
 const QUEUE_BYTES: usize = 64 << 20;
 
-/// zstd level of the chunks: 1, the fastest of zstd's regular levels. The
-/// writer shares the machine with ingest; at the default level (3) zstd
-/// took 28 % of the daemon's CPU at full HTTP ingest (BENCHMARKS.md §12),
-/// for files only a little smaller.
-const ZSTD_LEVEL: u32 = 1;
+/// zstd level of the chunks: -2, one of zstd's fast (negative) levels. The
+/// writer shares the machine with ingest: at the default level (3) zstd
+/// took 28 % of the daemon's CPU at full HTTP ingest, at level 1 it was
+/// still three quarters of the writer's; -2 costs a sixth less than 1 for
+/// files a sixth larger (BENCHMARKS.md §12).
+const ZSTD_LEVEL: i32 = -2;
+
+/// [`ZSTD_LEVEL`] as the `mcap` crate takes it. Its `compression_level` is a
+/// `u32` that it hands to zstd `as i32` (mcap 0.26, `Cargo.lock` pins it), so
+/// the two's-complement image of a negative level reaches zstd unchanged;
+/// `zstd_level_reaches_the_chunks` checks that it does.
+const MCAP_ZSTD_LEVEL: u32 = ZSTD_LEVEL as u32;
 
 /// Uncompressed size at which a chunk is closed (at most an eighth of the
 /// file limit, so files end close to it).
@@ -625,7 +632,7 @@ fn open_file(dir: &Path, chunk_bytes: u64, stats: &RecordStats) -> anyhow::Resul
     };
     let mut mcap = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
-        .compression_level(ZSTD_LEVEL)
+        .compression_level(MCAP_ZSTD_LEVEL)
         // In the writer thread itself: the crate's default, one zstd worker
         // thread per physical core, competes with ingest on every core and
         // costs more CPU in all (BENCHMARKS.md §12).
@@ -787,6 +794,55 @@ mod tests {
         );
         let second = <pb::SampleBatch as prost::Message>::decode(&got[1][..]).expect("batch");
         assert_eq!((second.t_ns, second.gyro), (vec![7], vec![0.1, 0.0, 0.0]));
+    }
+
+    #[test]
+    fn zstd_level_reaches_the_chunks() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let r = recorder(dir.path());
+        let config = StreamConfig::default();
+        // Gyro rates like a slow wobble, sampled at 1 kHz: compressible, and
+        // different enough between zstd's levels to tell them apart.
+        for b in 0..200u64 {
+            let samples: Vec<Sample> = (0..1000u64)
+                .map(|i| {
+                    let t = (b * 1000 + i) as f64 * 1e-3;
+                    Sample {
+                        t_ns: (b * 1000 + i) * 1_000_000,
+                        gyro: [(t * 0.7).sin(), (t * 1.3).cos() * 0.5, 0.01],
+                        acc: None,
+                        mag: None,
+                    }
+                })
+                .collect();
+            let t = samples[999].t_ns;
+            r.on_samples(&update(1, config, t), &Batch::of(&samples));
+        }
+        r.shutdown();
+        let bytes = the_file(dir.path());
+        let mut chunks = 0;
+        for record in mcap::read::LinearReader::new(&bytes).expect("mcap") {
+            let mcap::records::Record::Chunk { header, data } = record.expect("record") else {
+                continue;
+            };
+            assert_eq!(header.compression, "zstd");
+            let raw = zstd::decode_all(&data[..]).expect("a zstd frame");
+            assert_eq!(raw.len() as u64, header.uncompressed_size);
+            if raw.len() < 256 << 10 {
+                continue; // the last, small chunk: too little to tell levels apart
+            }
+            let size = |level: i32| zstd::bulk::compress(&raw, level).expect("compress").len();
+            let (ours, level_1) = (size(ZSTD_LEVEL), size(1));
+            assert!(
+                ours.abs_diff(data.len()) < level_1.abs_diff(data.len()),
+                "chunk of {} bytes: {} at level {ZSTD_LEVEL} (expected), {} at level 1",
+                data.len(),
+                ours,
+                level_1
+            );
+            chunks += 1;
+        }
+        assert!(chunks >= 2, "{chunks} full chunks");
     }
 
     /// The samples channels of the one file in `dir`: (epoch, integrator, t_ns of each message).
