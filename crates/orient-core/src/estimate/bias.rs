@@ -3,7 +3,14 @@
 //! inclination correction's rate measures the bias's horizontal world
 //! components: an uncorrected bias `e` turns the gyro-integrated attitude by
 //! `R e` per second, which the accelerometer correction has to undo.
+//!
+//! That correction follows the specific force low-passed over
+//! [`TAU_ACC_S`](super::params::TAU_ACC_S), so its rate is `R e` low-passed
+//! too: in motion, where `R` turns within that time, the current `R` maps it
+//! to the wrong axes. As VQF does, the measurement model is the low-passed
+//! one ([`MotionLp`]): the rate plus the low-passed `R b̂` measures `LP(R) b`.
 
+use super::lowpass::{ButterCoef, LowPassN};
 use super::params::{
     BIAS_CLIP, BIAS_MOTION_NOISE, BIAS_REST_NOISE, BIAS_SIGMA_INIT, BIAS_WALK_VAR_PER_S,
 };
@@ -20,6 +27,12 @@ pub(crate) struct BiasFilter {
 }
 
 const P_MAX: f64 = BIAS_SIGMA_INIT * BIAS_SIGMA_INIT;
+
+/// The motion measurement's low-passes, the accelerometer's filter: of the
+/// rows x and y of the rotation from the gyro's frame to the world (`H`, six
+/// entries) and of `H b̂` (two). `None` until the first sample with an
+/// accelerometer correction, and again after a gap.
+pub(crate) type MotionLp = Option<LowPassN<8>>;
 
 impl BiasFilter {
     pub(crate) fn new(b0: Vec3) -> Self {
@@ -51,10 +64,42 @@ impl BiasFilter {
         self.apply(k * nu, (Matrix3::identity() - k) * self.p);
     }
 
-    /// In motion: `nu` (rad/s, world x and y) is the rate of the inclination
-    /// correction, negated; `h` the world x and y rows of the rotation from the
-    /// gyro's frame to the world.
-    pub(crate) fn motion_update(&mut self, h: &Matrix2x3<f64>, nu: Vector2<f64>) {
+    /// One accelerometer correction: `rate` (rad/s, world x and y) is the
+    /// inclination correction's rate, negated; `h` the world x and y rows of
+    /// the rotation from the gyro's frame to the world. Feeds the low-passes
+    /// `lp` (coefficients `c`), and in motion (`!rest`) updates the bias.
+    pub(crate) fn motion_step(
+        &mut self,
+        lp: &mut MotionLp,
+        h: &Matrix2x3<f64>,
+        rate: Vector2<f64>,
+        rest: bool,
+        c: &ButterCoef,
+    ) {
+        let hb = h * self.b;
+        let x = [
+            h[(0, 0)],
+            h[(0, 1)],
+            h[(0, 2)],
+            h[(1, 0)],
+            h[(1, 1)],
+            h[(1, 2)],
+            hb.x,
+            hb.y,
+        ];
+        let y = LowPassN::step(lp, &x, c);
+        if rest {
+            return;
+        }
+        let h = Matrix2x3::new(y[0], y[1], y[2], y[3], y[4], y[5]);
+        let predicted = h * self.b;
+        let nu = Vector2::new(y[6] - predicted.x, y[7] - predicted.y) + rate;
+        self.motion_update(&h, nu);
+    }
+
+    /// In motion: `nu` (rad/s, world x and y) is the innovation of the
+    /// measurement `h b` (see [`Self::motion_step`]).
+    fn motion_update(&mut self, h: &Matrix2x3<f64>, nu: Vector2<f64>) {
         let w = BIAS_MOTION_NOISE * BIAS_MOTION_NOISE;
         let nu = nu.map(|x| x.clamp(-BIAS_CLIP, BIAS_CLIP));
         // Written out for the symmetric P: u, v = P h₀ᵀ, P h₁ᵀ (the columns

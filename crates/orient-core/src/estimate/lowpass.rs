@@ -38,6 +38,63 @@ impl ButterCoef {
     }
 }
 
+/// The same filter on `N` scalars at once, without a stored output (the
+/// bias's motion measurement: [`super::bias::MotionLp`]). A filter that is
+/// not yet running is `None` where it is held: it starts settled on its first
+/// input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LowPassN<const N: usize> {
+    s1: [f64; N],
+    s2: [f64; N],
+}
+
+impl<const N: usize> LowPassN<N> {
+    /// Filters one sample with `filter` (`None`: start settled on `x`);
+    /// returns the output. An interval longer than the filter's memory
+    /// restarts it at `x`.
+    #[inline]
+    pub(crate) fn step(filter: &mut Option<Self>, x: &[f64; N], c: &ButterCoef) -> [f64; N] {
+        if c.reset {
+            *filter = None;
+            return *x;
+        }
+        // The state of a filter that has seen `x` forever (as `LowPass`).
+        let f = filter.get_or_insert_with(|| Self {
+            s1: x.map(|x| x * (3.0 * c.b0 - c.a1 - c.a2)),
+            s2: x.map(|x| x * (c.b0 - c.a2)),
+        });
+        let mut y = [0.0; N];
+        for i in 0..N {
+            y[i] = x[i] * c.b0 + f.s1[i];
+            f.s1[i] = x[i] * (2.0 * c.b0) - y[i] * c.a1 + f.s2[i];
+            f.s2[i] = x[i] * c.b0 - y[i] * c.a2;
+        }
+        y
+    }
+
+    pub(crate) fn save(filter: &Option<Self>, w: &mut Vec<f64>) {
+        super::persist::push_flag(w, filter.is_some());
+        let f = filter.unwrap_or(Self {
+            s1: [0.0; N],
+            s2: [0.0; N],
+        });
+        w.extend_from_slice(&f.s1);
+        w.extend_from_slice(&f.s2);
+    }
+
+    pub(crate) fn load(r: &mut super::persist::Reader<'_>) -> Option<Option<Self>> {
+        let running = r.flag()?;
+        let mut f = Self {
+            s1: [0.0; N],
+            s2: [0.0; N],
+        };
+        for x in f.s1.iter_mut().chain(f.s2.iter_mut()) {
+            *x = r.f64()?;
+        }
+        Some(running.then_some(f))
+    }
+}
+
 /// The filter's state (direct form II transposed).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct LowPass {

@@ -41,6 +41,7 @@ use covariance::{CovStep, Covariance};
 use hardiron::HardIron;
 use heading::{Heading, HeadingUpdate};
 use inclination::Inclination;
+use lowpass::LowPassN;
 use nalgebra::{Matrix2x3, Matrix3, Vector2};
 use params::{GRAVITY, Gains, HEADING_INIT, INCL_INIT};
 use persist::{LAYOUT_TAG, Reader, push_flag};
@@ -146,6 +147,8 @@ struct Filter {
     /// `marg`: the body-fixed magnetometer offset.
     hard_iron: HardIron,
     cov: Covariance,
+    /// The bias's motion measurement's low-passes.
+    motion_lp: bias::MotionLp,
 }
 
 impl Filter {
@@ -166,6 +169,7 @@ impl Filter {
             heading: Heading::new(0.0, exact || config.kind != EstimatorKind::Marg),
             hard_iron: HardIron::new(),
             cov: Covariance::new(incl_var, heading_var),
+            motion_lp: None,
         }
     }
 
@@ -223,6 +227,7 @@ impl Filter {
         w.push(f64::from(self.heading.averaged));
         w.push(f64::from(self.heading.proven_s));
         self.heading.delay.save(w);
+        LowPassN::save(&self.motion_lp, w);
     }
 
     fn load(r: &mut Reader<'_>) -> Option<Self> {
@@ -252,6 +257,13 @@ impl Filter {
             heading.proven_s = r.f64()? as f32;
             heading.delay = heading::MagDelay::load(r)?;
         }
+        // And one saved before the motion measurement was low-passed, here
+        // (its low-passes start at the next accelerometer sample).
+        let motion_lp = if r.is_empty() {
+            None
+        } else {
+            LowPassN::load(r)?
+        };
         Some(Self {
             gains,
             bias,
@@ -260,6 +272,7 @@ impl Filter {
             heading,
             hard_iron,
             cov,
+            motion_lp,
         })
     }
 }
@@ -413,7 +426,10 @@ impl Estimator {
                     };
                     f.incl = Some(Inclination::new(a_i, q_a));
                 }
-                Some(inc) if gap || dt == 0.0 => inc.restart(a_i),
+                Some(inc) if gap || dt == 0.0 => {
+                    inc.restart(a_i);
+                    f.motion_lp = None;
+                }
                 Some(inc) => {
                     let c = inc.step(a_i, &g);
                     f.cov.observe_acc(inc.low_passed().norm(), g.k_acc, GRAVITY);
@@ -425,14 +441,14 @@ impl Estimator {
         // The tilt-corrected attitude's matrix, once per sample: the bias's
         // motion update, the magnetometer and the covariance use it.
         let r6 = f.incl.as_ref().map(|inc| to_matrix(&mul(&inc.q_a, &q_i)));
-        if let (Some(c), Some(r), true) =
-            (correction, r6.as_ref(), self.config.estimate_bias && !rest)
-        {
+        if let (Some(c), Some(r), true) = (correction, r6.as_ref(), self.config.estimate_bias) {
             let h: Matrix2x3<f64> = match self.config.propagator.frame {
                 GyroFrame::Body => r.fixed_rows::<2>(0).into_owned(),
                 GyroFrame::World => Matrix3::<f64>::identity().fixed_rows::<2>(0).into_owned(),
             };
-            f.bias.motion_update(&h, Vector2::new(-c.x / dt, -c.y / dt));
+            let rate = Vector2::new(-c.x / dt, -c.y / dt);
+            f.bias
+                .motion_step(&mut f.motion_lp, &h, rate, rest, &g.acc_lp);
         }
         if let (true, Some(z)) = (self.config.estimate_bias && rest, f.rest.gyro_lp()) {
             f.bias.rest_update(z);

@@ -30,12 +30,12 @@ fn trials() -> Vec<Trial> {
 /// Measured values + about 3 %.
 const BOUNDS: [(&str, f64, f64); 7] = [
     ("02_", 1.24, 0.43),
-    ("07_", 1.64, 1.05),
-    ("11_", 0.95, 0.43),
-    ("21_", 3.08, 1.76),
+    ("07_", 1.62, 1.05),
+    ("11_", 0.89, 0.42),
+    ("21_", 3.13, 1.76),
     ("26_", 1.84, 0.58),
-    ("28_", 2.83, 1.27),
-    ("33_", 0.92, 0.56),
+    ("28_", 2.79, 1.23),
+    ("33_", 1.05, 0.61),
 ];
 
 fn bound(name: &str) -> (f64, f64) {
@@ -95,7 +95,7 @@ fn broad_marg_and_imu_accuracy_and_nees() {
         let (mm, mi) = (sum_marg / 7.0, sum_imu / 7.0);
         eprintln!("means: marg total {mm:.3}, imu inclination {mi:.3}");
         assert!(mm < 1.79, "marg mean total {mm}");
-        assert!(mi < 0.87, "imu mean inclination {mi}");
+        assert!(mi < 0.86, "imu mean inclination {mi}");
     }
 }
 

@@ -295,6 +295,34 @@ fn state_round_trip_continues_bit_for_bit() {
 }
 
 #[test]
+fn a_state_saved_before_the_motion_low_pass_restores_with_it_stopped() {
+    // The newest part of the filter's layout is its last: the bias's motion
+    // low-passes (a flag, then 16 numbers). A state saved without them keeps
+    // everything else, and the low-passes start again at the next sample.
+    let data = synthetic(10.0, Vec3::new(0.01, 0.0, -0.01), |t| t < 3.0);
+    let c = config(EstimatorKind::Imu, true);
+    let mut a = Estimator::new(c);
+    for (s, _) in &data[..1500] {
+        a.step(s).unwrap();
+    }
+    let full = a.state();
+    let n = full.filter.len();
+    assert_eq!(
+        full.filter[n - 17],
+        1.0,
+        "the low-passes run after 1,500 samples"
+    );
+    let mut old = full.clone();
+    old.filter.truncate(n - 17);
+    let mut b = Estimator::restore(c, &old);
+    let mut expected = full.filter.clone();
+    expected[n - 17..].fill(0.0);
+    assert_eq!(b.state().filter, expected);
+    b.step(&data[1500].0).unwrap();
+    assert_eq!(b.state().filter[n - 17], 1.0, "started again");
+}
+
+#[test]
 fn foreign_or_empty_filter_state_restores_the_start_values() {
     let c = config(EstimatorKind::Marg, true);
     let fresh = Estimator::new(c);
@@ -396,7 +424,7 @@ fn an_estimator_is_a_fixed_size_value() {
     // No heap: its whole state is inline (ARCHITECTURE.md states the size).
     let size = std::mem::size_of::<Estimator>();
     eprintln!("size_of::<Estimator>() = {size} bytes");
-    assert!(size <= 1096, "{size} bytes");
+    assert!(size <= 1232, "{size} bytes");
 }
 
 #[test]
