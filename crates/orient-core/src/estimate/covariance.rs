@@ -13,6 +13,12 @@
 //!   `P ← (1−k)² P + (1 − (1−k)²) T` — the steady state of a first-order
 //!   filter whose input error is correlated over more than its time constant
 //!   `τ` (so it passes through), plus the drift it lags behind by `τ d`.
+//!
+//! The linear-acceleration term is the low-passed deviation of the
+//! low-passed specific force's norm from the accelerometer's own gravity,
+//! learnt over [`ACC_NORM_TAU_S`](super::params::ACC_NORM_TAU_S) (a sensor
+//! that reads 9.70 m/s² at rest is not accelerating at 0.11 m/s²; a
+//! sustained acceleration over a minute would pass for gravity).
 
 use super::params::{
     GYRO_NOISE, GYRO_SCALE_ERR, HEADING_FLOOR, INCL_FLOOR, INCL_PER_LIN_ACC, TAU_ACC_S, TAU_MAG_S,
@@ -29,6 +35,9 @@ pub(crate) struct Covariance {
     pub heading: f64,
     /// Low-passed `| |a| − g |` (m/s²): the linear-acceleration proxy.
     pub lin_acc: f64,
+    /// `g` there: the accelerometer's own gravity, learnt (m/s²; 0 before
+    /// the first sample).
+    pub gravity: f64,
 }
 
 /// Per-interval inputs of [`Covariance::step`].
@@ -68,15 +77,23 @@ impl Covariance {
             incl,
             heading,
             lin_acc: 0.0,
+            gravity: 0.0,
         }
     }
 
-    /// Feeds the linear-acceleration proxy one accelerometer norm.
-    pub(crate) fn observe_acc(&mut self, acc_norm: f64, k: f64, gravity: f64) {
-        let dev = (acc_norm - gravity).abs();
-        if dev.is_finite() {
-            self.lin_acc += k * (dev - self.lin_acc);
+    /// Feeds the linear-acceleration proxy one norm of the low-passed
+    /// specific force; `k` its gain, `k_norm` the gravity's.
+    pub(crate) fn observe_acc(&mut self, acc_norm: f64, k: f64, k_norm: f64) {
+        if !acc_norm.is_finite() {
+            return;
         }
+        if self.gravity == 0.0 {
+            self.gravity = acc_norm;
+        } else {
+            self.gravity += k_norm * (acc_norm - self.gravity);
+        }
+        let dev = (acc_norm - self.gravity).abs();
+        self.lin_acc += k * (dev - self.lin_acc);
     }
 
     pub(crate) fn step(&mut self, s: &CovStep) {
@@ -121,6 +138,8 @@ impl Covariance {
             incl: r.f64()?,
             heading: r.f64()?,
             lin_acc: r.f64()?,
+            // Saved at the end of the filter's layout (see `Filter::load`).
+            gravity: 0.0,
         })
     }
 }

@@ -43,7 +43,7 @@ use heading::{Heading, HeadingUpdate};
 use inclination::Inclination;
 use lowpass::LowPassN;
 use nalgebra::{Matrix2x3, Matrix3, Vector2};
-use params::{GRAVITY, Gains, HEADING_INIT, INCL_INIT};
+use params::{Gains, HEADING_INIT, INCL_INIT};
 use persist::{LAYOUT_TAG, Reader, push_flag};
 use rest::Rest;
 
@@ -228,6 +228,7 @@ impl Filter {
         w.push(f64::from(self.heading.proven_s));
         self.heading.delay.save(w);
         LowPassN::save(&self.motion_lp, w);
+        w.push(self.cov.gravity);
     }
 
     fn load(r: &mut Reader<'_>) -> Option<Self> {
@@ -264,6 +265,17 @@ impl Filter {
         } else {
             LowPassN::load(r)?
         };
+        // And one saved before the accelerometer's gravity was learnt, here
+        // (learnt again from the next sample).
+        let mut cov = cov;
+        if !r.is_empty() {
+            let g = r.f64()?;
+            // A norm (or 0: not yet seen); anything else is foreign.
+            if !(g.is_finite() && g >= 0.0) {
+                return None;
+            }
+            cov.gravity = g;
+        }
         Some(Self {
             gains,
             bias,
@@ -432,7 +444,8 @@ impl Estimator {
                 }
                 Some(inc) => {
                     let c = inc.step(a_i, &g);
-                    f.cov.observe_acc(inc.low_passed().norm(), g.k_acc, GRAVITY);
+                    f.cov
+                        .observe_acc(inc.low_passed().norm(), g.k_acc, g.k_acc_norm);
                     k_incl = Some(g.k_acc);
                     correction = Some(c);
                 }

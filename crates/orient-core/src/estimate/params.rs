@@ -109,8 +109,14 @@ pub(crate) const GYRO_SCALE_ERR: f64 = 0.0005;
 /// calibration and misalignment.
 pub(crate) const INCL_FLOOR: f64 = 0.25 * DEG;
 /// Covariance: the inclination error per m/s² of low-passed linear
-/// acceleration (`| |a| − g |`, low-passed over [`TAU_ACC_S`]), rad per m/s².
+/// acceleration (`| |a| − g |`, low-passed over [`TAU_ACC_S`], `g` the
+/// accelerometer's own gravity: [`ACC_NORM_TAU_S`]), rad per m/s².
 pub(crate) const INCL_PER_LIN_ACC: f64 = 1.0 / 9.81;
+/// Covariance: the accelerometer's own gravity (its scale and the local
+/// gravity: BROAD's sensors read 9.82–9.91 m/s² at rest) is the norm of
+/// the low-passed specific force, low-passed over this long (s): a constant
+/// offset of the norm is calibration, not linear acceleration.
+pub(crate) const ACC_NORM_TAU_S: f64 = 60.0;
 /// Covariance: floor of the heading error from the magnetometer (rad): field
 /// inhomogeneity, soft iron.
 pub(crate) const HEADING_FLOOR: f64 = 0.8 * DEG;
@@ -120,9 +126,6 @@ pub(crate) const INCL_INIT: f64 = 3.0 * DEG;
 pub(crate) const HEADING_INIT: f64 = 6.0 * DEG;
 /// Covariance: no variance exceeds this (rad²): an angle error is at most π.
 pub(crate) const VAR_MAX: f64 = PI * PI;
-
-/// Standard gravity (m/s²), for the linear-acceleration proxy.
-pub(crate) const GRAVITY: f64 = 9.81;
 
 /// Everything that depends on the sample interval, computed once per interval
 /// length (recomputed when it changes by more than 0.1 %; the cache key is the
@@ -135,6 +138,7 @@ pub(crate) struct Gains {
     pub rest_lp: ButterCoef,
     /// First-order gains `1 − exp(−dt/τ)`.
     pub k_acc: f64,
+    pub k_acc_norm: f64,
     pub k_mag: f64,
     pub k_mag_current: f64,
     pub k_mag_ref: f64,
@@ -148,6 +152,7 @@ impl Gains {
             acc_lp: ButterCoef::new(TAU_ACC_S, dt),
             rest_lp: ButterCoef::new(REST_TAU_S, dt),
             k_acc: k(TAU_ACC_S),
+            k_acc_norm: k(ACC_NORM_TAU_S),
             k_mag: k(TAU_MAG_S),
             k_mag_current: k(MAG_CURRENT_TAU_S),
             k_mag_ref: k(MAG_REF_TAU_S),

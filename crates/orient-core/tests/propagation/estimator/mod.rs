@@ -249,6 +249,32 @@ fn initial_attitude_is_taken_as_exact() {
 }
 
 #[test]
+fn an_accelerometer_reading_gravity_off_standard_is_not_taken_for_motion() {
+    // At rest a real accelerometer reads its own gravity (scale and local g:
+    // BROAD's read 9.82-9.91 m/s²). After a minute, the inclination variance
+    // is that of a sensor reading 9.81, not one inflated by a linear
+    // acceleration of 0.15 m/s² that is not there.
+    let at_rest = |g: f64| {
+        let mut e = Estimator::new(config(EstimatorKind::Imu, true));
+        for k in 0..200 * 120u64 {
+            e.step(&ImuSample {
+                t_ns: k * 5_000_000,
+                gyro: Vec3::zeros(),
+                acc: Some(Vec3::new(0.0, 0.0, g)),
+                mag: None,
+            })
+            .unwrap();
+        }
+        e.view().orientation_covariance.unwrap()[0]
+    };
+    let (standard, low) = (at_rest(9.81), at_rest(9.66));
+    assert!(
+        low < 1.1 * standard,
+        "inclination variance {low} at 9.66 m/s² vs {standard} at 9.81"
+    );
+}
+
+#[test]
 fn imu_heading_variance_grows_and_marg_stays_bounded() {
     let data = synthetic(60.0, Vec3::new(0.005, 0.0, -0.004), |t| t < 2.0);
     let mut imu = Estimator::new(config(EstimatorKind::Imu, true));
@@ -296,9 +322,10 @@ fn state_round_trip_continues_bit_for_bit() {
 
 #[test]
 fn a_state_saved_before_the_motion_low_pass_restores_with_it_stopped() {
-    // The newest part of the filter's layout is its last: the bias's motion
-    // low-passes (a flag, then 16 numbers). A state saved without them keeps
-    // everything else, and the low-passes start again at the next sample.
+    // The newest parts of the filter's layout are its last: the bias's
+    // motion low-passes (a flag, then 16 numbers), then the accelerometer's
+    // learnt gravity. A state saved without them keeps everything else; the
+    // low-passes start again at the next sample, the gravity is learnt again.
     let data = synthetic(10.0, Vec3::new(0.01, 0.0, -0.01), |t| t < 3.0);
     let c = config(EstimatorKind::Imu, true);
     let mut a = Estimator::new(c);
@@ -308,18 +335,26 @@ fn a_state_saved_before_the_motion_low_pass_restores_with_it_stopped() {
     let full = a.state();
     let n = full.filter.len();
     assert_eq!(
-        full.filter[n - 17],
+        full.filter[n - 18],
         1.0,
         "the low-passes run after 1,500 samples"
     );
+    let g = full.filter[n - 1];
+    assert!((g - 9.81).abs() < 0.01, "learnt gravity {g}");
     let mut old = full.clone();
-    old.filter.truncate(n - 17);
+    old.filter.truncate(n - 18);
     let mut b = Estimator::restore(c, &old);
     let mut expected = full.filter.clone();
-    expected[n - 17..].fill(0.0);
+    expected[n - 18..].fill(0.0);
     assert_eq!(b.state().filter, expected);
     b.step(&data[1500].0).unwrap();
-    assert_eq!(b.state().filter[n - 17], 1.0, "started again");
+    let after = b.state().filter;
+    assert_eq!(after[n - 18], 1.0, "started again");
+    assert!(
+        (after[n - 1] - 9.81).abs() < 0.01,
+        "gravity {}",
+        after[n - 1]
+    );
 }
 
 #[test]
@@ -424,7 +459,7 @@ fn an_estimator_is_a_fixed_size_value() {
     // No heap: its whole state is inline (ARCHITECTURE.md states the size).
     let size = std::mem::size_of::<Estimator>();
     eprintln!("size_of::<Estimator>() = {size} bytes");
-    assert!(size <= 1232, "{size} bytes");
+    assert!(size <= 1248, "{size} bytes");
 }
 
 #[test]
