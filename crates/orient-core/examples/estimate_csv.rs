@@ -89,8 +89,8 @@ fn main() -> Result<(), String> {
     Ok(())
 }
 
-/// `--trace`: per sample the attitude, the rest and disturbance flags and the
-/// heading variance (rad²).
+/// `--trace`: per sample the attitude, the rest and disturbance flags, the
+/// heading variance and the inclination variance per axis (rad²).
 fn trace(trial: &broad::Trial, cfg: EstimatorConfig) -> Result<(), String> {
     let mut e = orient_core::Estimator::new(cfg);
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
@@ -99,16 +99,18 @@ fn trace(trial: &broad::Trial, cfg: EstimatorConfig) -> Result<(), String> {
         let v = e.view();
         let c = e.attitude().coords;
         let hv = v.orientation_covariance.map_or(f64::NAN, |m| m[8]);
+        let iv = v.orientation_covariance.map_or(f64::NAN, |m| m[0]);
         writeln!(
             out,
-            "{:.17e},{:.17e},{:.17e},{:.17e},{},{},{:.6e}",
+            "{:.17e},{:.17e},{:.17e},{:.17e},{},{},{:.6e},{:.6e}",
             c.x,
             c.y,
             c.z,
             c.w,
             u8::from(v.rest),
             u8::from(v.mag_disturbed),
-            hv
+            hv,
+            iv
         )
         .map_err(|e| e.to_string())?;
     }
