@@ -50,8 +50,17 @@ pub fn rotate(q: &Quat, v: &Vec3) -> Vec3 {
 /// yields its rotation (the homogeneous form); `q` must not be zero.
 #[must_use]
 pub fn to_matrix(q: &Quat) -> Matrix3<f64> {
+    scaled_matrix(q, 2.0 / norm_squared(q))
+}
+
+/// [`to_matrix`] of a `q` known to be unit to rounding (a product of unit
+/// quaternions): the scale taken as 2, without the division.
+pub(crate) fn unit_to_matrix(q: &Quat) -> Matrix3<f64> {
+    scaled_matrix(q, 2.0)
+}
+
+fn scaled_matrix(q: &Quat, s: f64) -> Matrix3<f64> {
     let (x, y, z, w) = (q.coords.x, q.coords.y, q.coords.z, q.coords.w);
-    let s = 2.0 / norm_squared(q);
     let (xx, yy, zz) = (s * x * x, s * y * y, s * z * z);
     let (xy, xz, yz) = (s * x * y, s * x * z, s * y * z);
     let (xw, yw, zw) = (s * x * w, s * y * w, s * z * w);

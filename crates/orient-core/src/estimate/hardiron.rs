@@ -72,13 +72,13 @@ impl HardIron {
                 return;
             }
         }
-        let u = m / self.scale;
+        let u = m * (1.0 / self.scale);
         let y = u.norm_squared();
         let turned = rate * dt;
         if !(turned.is_finite() && turned > 0.0) {
             return;
         }
-        let keep = 1.0 / (1.0 + turned / HARD_IRON_TURN_RAD);
+        let keep = 1.0 / (1.0 + turned * (1.0 / HARD_IRON_TURN_RAD));
         let phi = [2.0 * u.x, 2.0 * u.y, 2.0 * u.z, 1.0];
         let mut k = 0;
         for i in 0..4 {

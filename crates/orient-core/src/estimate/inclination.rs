@@ -63,7 +63,7 @@ impl Inclination {
         if !norm.is_finite() || norm <= 1e-9 {
             return Vec3::zeros();
         }
-        let n = a / norm;
+        let n = a * (1.0 / norm);
         // The shortest rotation taking n to +z, without trigonometry: for unit
         // u, v it is the quaternion (u × v, 1 + u·v) normalised; here
         // u × z = (n_y, −n_x, 0), u·z = n_z. Its rotation vector (returned, for

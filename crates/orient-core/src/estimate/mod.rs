@@ -35,7 +35,7 @@ use crate::integrate::{
     GyroFrame, Propagator, PropagatorConfig, PropagatorState, StepError, StepOutcome,
 };
 use crate::quat::{Quat, Vec3, conj, identity, mul, quat};
-use crate::rotation::{rotate, to_matrix};
+use crate::rotation::{rotate, unit_to_matrix};
 use bias::BiasFilter;
 use covariance::{CovStep, Covariance};
 use hardiron::HardIron;
@@ -453,7 +453,10 @@ impl Estimator {
         }
         // The tilt-corrected attitude's matrix, once per sample: the bias's
         // motion update, the magnetometer and the covariance use it.
-        let r6 = f.incl.as_ref().map(|inc| to_matrix(&mul(&inc.q_a, &q_i)));
+        let r6 = f
+            .incl
+            .as_ref()
+            .map(|inc| unit_to_matrix(&mul(&inc.q_a, &q_i)));
         if let (Some(c), Some(r), true) = (correction, r6.as_ref(), self.config.estimate_bias) {
             let h: Matrix2x3<f64> = match self.config.propagator.frame {
                 GyroFrame::Body => r.fixed_rows::<2>(0).into_owned(),
