@@ -90,6 +90,10 @@ impl<const N: usize> LowPassN<N> {
         };
         for x in f.s1.iter_mut().chain(f.s2.iter_mut()) {
             *x = r.f64()?;
+            // A filter state is finite; anything else is foreign.
+            if !x.is_finite() {
+                return None;
+            }
         }
         Some(running.then_some(f))
     }
