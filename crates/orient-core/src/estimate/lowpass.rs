@@ -89,11 +89,8 @@ impl<const N: usize> LowPassN<N> {
             s2: [0.0; N],
         };
         for x in f.s1.iter_mut().chain(f.s2.iter_mut()) {
+            // (Not finite: `None`, a foreign state.)
             *x = r.f64()?;
-            // A filter state is finite; anything else is foreign.
-            if !x.is_finite() {
-                return None;
-            }
         }
         Some(running.then_some(f))
     }

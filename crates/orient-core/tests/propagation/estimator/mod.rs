@@ -355,6 +355,13 @@ fn a_state_saved_before_the_motion_low_pass_restores_with_it_stopped() {
         "gravity {}",
         after[n - 1]
     );
+    // A low-pass state that is not finite is foreign: the filter's start
+    // values (the propagation is restored as it was).
+    let mut bad = full.clone();
+    bad.filter[n - 10] = f64::NAN;
+    let restored = Estimator::restore(c, &bad).state();
+    assert_eq!(restored.filter, Estimator::new(c).state().filter);
+    assert_eq!(restored.propagator, full.propagator);
 }
 
 #[test]
