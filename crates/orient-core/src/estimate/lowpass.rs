@@ -4,6 +4,7 @@
 
 use crate::quat::Vec3;
 use std::f64::consts::{PI, SQRT_2};
+use std::ops::{Add, Mul, Sub};
 
 /// One interval's coefficients (`b1 = 2 b0`, `b2 = b0`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,6 +39,30 @@ impl ButterCoef {
     }
 }
 
+impl ButterCoef {
+    /// The state `(s1, s2)` of a filter that has seen `x` forever (y = x):
+    /// s1 = (b1 + b2 − a1 − a2) x, s2 = (b2 − a2) x.
+    fn settled<T: Copy + Mul<f64, Output = T>>(&self, x: T) -> (T, T) {
+        (
+            x * (3.0 * self.b0 - self.a1 - self.a2),
+            x * (self.b0 - self.a2),
+        )
+    }
+
+    /// One step of the filter (direct form II transposed) on `x` with
+    /// state `(s1, s2)`; returns the output.
+    #[inline]
+    fn advance<T>(&self, x: T, s1: &mut T, s2: &mut T) -> T
+    where
+        T: Copy + Mul<f64, Output = T> + Add<Output = T> + Sub<Output = T>,
+    {
+        let y = x * self.b0 + *s1;
+        *s1 = x * (2.0 * self.b0) - y * self.a1 + *s2;
+        *s2 = x * self.b0 - y * self.a2;
+        y
+    }
+}
+
 /// The same filter on `N` scalars at once, without a stored output (the
 /// bias's motion measurement: [`super::bias::MotionLp`]). A filter that is
 /// not yet running is `None` where it is held: it starts settled on its first
@@ -58,16 +83,13 @@ impl<const N: usize> LowPassN<N> {
             *filter = None;
             return *x;
         }
-        // The state of a filter that has seen `x` forever (as `LowPass`).
         let f = filter.get_or_insert_with(|| Self {
-            s1: x.map(|x| x * (3.0 * c.b0 - c.a1 - c.a2)),
-            s2: x.map(|x| x * (c.b0 - c.a2)),
+            s1: x.map(|x| c.settled(x).0),
+            s2: x.map(|x| c.settled(x).1),
         });
         let mut y = [0.0; N];
         for i in 0..N {
-            y[i] = x[i] * c.b0 + f.s1[i];
-            f.s1[i] = x[i] * (2.0 * c.b0) - y[i] * c.a1 + f.s2[i];
-            f.s2[i] = x[i] * c.b0 - y[i] * c.a2;
+            y[i] = c.advance(x[i], &mut f.s1[i], &mut f.s2[i]);
         }
         y
     }
@@ -126,15 +148,10 @@ impl LowPass {
             return x;
         }
         if self.fresh {
-            // The state of a filter that has seen `out` forever (y = x):
-            // s2 = (b2 − a2) x, s1 = (b1 + b2 − a1 − a2) x.
-            self.s2 = self.out * (c.b0 - c.a2);
-            self.s1 = self.out * (3.0 * c.b0 - c.a1 - c.a2);
+            (self.s1, self.s2) = c.settled(self.out);
             self.fresh = false;
         }
-        let y = x * c.b0 + self.s1;
-        self.s1 = x * (2.0 * c.b0) - y * c.a1 + self.s2;
-        self.s2 = x * c.b0 - y * c.a2;
+        let y = c.advance(x, &mut self.s1, &mut self.s2);
         self.out = y;
         y
     }

@@ -190,11 +190,16 @@ impl Filter {
 
     /// One usable magnetometer sample (`marg`): the hard-iron fit, then the
     /// heading (once the tilt-corrected attitude exists: `r6`, its matrix).
-    /// `w` is the body rate (rad/s). Returns the heading correction's gain
-    /// if the heading was corrected.
-    fn mag_step(&mut self, m: &Vec3, r6: Option<&Matrix3<f64>>, w: &Vec3, dt: f64) -> Option<f64> {
+    /// `w` is the body rate (rad/s), `rate` its norm. Returns the heading
+    /// correction's gain if the heading was corrected.
+    fn mag_step(
+        &mut self,
+        m: &Vec3,
+        r6: Option<&Matrix3<f64>>,
+        (w, rate): (&Vec3, f64),
+        dt: f64,
+    ) -> Option<f64> {
         let g = self.gains;
-        let rate = w.norm();
         self.hard_iron.step(m, rate, dt);
         let r6 = r6?;
         let mc = self.hard_iron.correct(m);
@@ -238,7 +243,7 @@ impl Filter {
         let has_incl = r.flag()?;
         let incl = Inclination::load(r)?;
         let mut heading = Heading::load(r)?;
-        let cov = Covariance::load(r)?;
+        let mut cov = Covariance::load(r)?;
         // A state saved before the hard-iron fit existed ends here.
         let hard_iron = if r.is_empty() {
             HardIron::new()
@@ -267,11 +272,11 @@ impl Filter {
         };
         // And one saved before the accelerometer's gravity was learnt, here
         // (learnt again from the next sample).
-        let mut cov = cov;
         if !r.is_empty() {
+            // A norm, or 0: not yet seen (the reader refuses what is not
+            // finite); a negative one is foreign.
             let g = r.f64()?;
-            // A norm (or 0: not yet seen); anything else is foreign.
-            if !(g.is_finite() && g >= 0.0) {
+            if g < 0.0 {
                 return None;
             }
             cov.gravity = g;
@@ -474,7 +479,7 @@ impl Estimator {
             .filter(|m| self.config.kind == EstimatorKind::Marg && is_usable(m));
         let w = self.prop.body_rate();
         let rate = w.norm();
-        let k_heading = mag.and_then(|m| f.mag_step(&m, r6.as_ref(), &w, dt));
+        let k_heading = mag.and_then(|m| f.mag_step(&m, r6.as_ref(), (&w, rate), dt));
         if let (true, Some(r)) = (fused, r6.as_ref()) {
             // The diagonal of R P Rᵀ: the heading rotation about z leaves its
             // zz entry and xx + yy unchanged, so the tilt-corrected R serves.
