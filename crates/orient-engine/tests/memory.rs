@@ -112,5 +112,5 @@ fn idle_marg_stream_fits_in_its_stated_bound() {
     }
     let per_stream = (LIVE.load(Ordering::Relaxed) - before) as f64 / 100_000.0;
     println!("100,000 idle marg streams: {per_stream:.0} B/stream");
-    assert!(per_stream < 1720.0, "{per_stream} B per idle marg stream");
+    assert!(per_stream < 1790.0, "{per_stream} B per idle marg stream");
 }

@@ -205,12 +205,10 @@ impl Filter {
         let mc = self.hard_iron.correct(m);
         let m6 = r6 * mc;
         let turn = r6 * mc.cross(w);
-        match self
-            .heading
-            .step(&m6, &turn, rate, (self.cov.heading, self.cov.incl), dt, &g)
-        {
+        let var = (self.cov.heading_var(), self.cov.incl_var());
+        match self.heading.step(&m6, &turn, rate, var, dt, &g) {
             HeadingUpdate::Started => {
-                self.cov.heading = HEADING_INIT * HEADING_INIT;
+                self.cov.restart_heading(HEADING_INIT * HEADING_INIT);
                 None
             }
             HeadingUpdate::Corrected(k) => Some(k),
@@ -234,6 +232,7 @@ impl Filter {
         self.heading.delay.save(w);
         LowPassN::save(&self.motion_lp, w);
         w.push(self.cov.gravity);
+        self.cov.save_scale(w);
     }
 
     fn load(r: &mut Reader<'_>) -> Option<Self> {
@@ -280,6 +279,11 @@ impl Filter {
                 return None;
             }
             cov.gravity = g;
+        }
+        // And one saved before the scale factor's sensitivities, here (they
+        // start at 0: the covariance forgets what the scale factor did).
+        if !r.is_empty() {
+            cov.load_scale(r)?;
         }
         Some(Self {
             gains,
@@ -498,6 +502,8 @@ impl Estimator {
                 rate,
                 k_incl,
                 k_heading,
+                w: &w,
+                r,
             });
         }
     }

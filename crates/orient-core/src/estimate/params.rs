@@ -102,9 +102,15 @@ pub(crate) const HARD_IRON_SOLVE_S: f64 = 0.1;
 
 /// Covariance: gyro noise density (rad/s/√Hz).
 pub(crate) const GYRO_NOISE: f64 = 0.01 * DEG;
-/// Covariance: gyro scale-factor and axis-misalignment error (relative): the
-/// attitude drifts by this fraction of the rotation.
-pub(crate) const GYRO_SCALE_ERR: f64 = 0.0005;
+/// Covariance: the rate-proportional errors that do not cancel when a
+/// rotation reverses (relative: the attitude drifts by this fraction of the
+/// angle turned): sample timing, integration in fast rotation, the rest of
+/// the gyro's axis errors.
+pub(crate) const GYRO_RATE_ERR: f64 = 0.0005;
+/// Covariance: the gyro's scale-factor error per axis (relative, one sigma;
+/// a calibrated MEMS gyro's residual, 0.1–0.5 %): its error follows each
+/// axis's signed rotation (see `covariance.rs`).
+pub(crate) const GYRO_SCALE_SIGMA: f64 = 0.002;
 /// Covariance: floor of the inclination error from the accelerometer (rad):
 /// calibration and misalignment.
 pub(crate) const INCL_FLOOR: f64 = 0.25 * DEG;

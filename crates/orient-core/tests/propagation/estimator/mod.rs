@@ -321,11 +321,15 @@ fn state_round_trip_continues_bit_for_bit() {
 }
 
 #[test]
-fn a_state_saved_before_the_motion_low_pass_restores_with_it_stopped() {
+fn a_state_saved_before_the_newest_parts_restores_with_them_started_again() {
     // The newest parts of the filter's layout are its last: the bias's
-    // motion low-passes (a flag, then 16 numbers), then the accelerometer's
-    // learnt gravity. A state saved without them keeps everything else; the
-    // low-passes start again at the next sample, the gravity is learnt again.
+    // motion low-passes (a flag, then 16 numbers), the accelerometer's learnt
+    // gravity, then the scale factor's sensitivities (3 × 3 numbers). A state
+    // saved without them keeps everything else; the low-passes start again
+    // at the next sample, the gravity is learnt again, the sensitivities
+    // start at 0.
+    const SCALE: usize = 9;
+    const LP_AND_GRAVITY: usize = 18;
     let data = synthetic(10.0, Vec3::new(0.01, 0.0, -0.01), |t| t < 3.0);
     let c = config(EstimatorKind::Imu, true);
     let mut a = Estimator::new(c);
@@ -334,34 +338,106 @@ fn a_state_saved_before_the_motion_low_pass_restores_with_it_stopped() {
     }
     let full = a.state();
     let n = full.filter.len();
+    let (lp, gravity) = (n - SCALE - LP_AND_GRAVITY, n - SCALE - 1);
     assert_eq!(
-        full.filter[n - 18],
-        1.0,
+        full.filter[lp], 1.0,
         "the low-passes run after 1,500 samples"
     );
-    let g = full.filter[n - 1];
+    let g = full.filter[gravity];
     assert!((g - 9.81).abs() < 0.01, "learnt gravity {g}");
+    assert!(
+        full.filter[n - SCALE..].iter().any(|v| v.abs() > 0.1),
+        "the body turned: sensitivities {:?}",
+        &full.filter[n - SCALE..]
+    );
+
+    // Saved before the sensitivities: all else as it was.
     let mut old = full.clone();
-    old.filter.truncate(n - 18);
+    old.filter.truncate(n - SCALE);
+    let b = Estimator::restore(c, &old);
+    let mut expected = full.filter.clone();
+    expected[n - SCALE..].fill(0.0);
+    assert_eq!(b.state().filter, expected);
+    assert_eq!(b.state().propagator, full.propagator);
+
+    // Saved before the low-passes.
+    let mut old = full.clone();
+    old.filter.truncate(lp);
     let mut b = Estimator::restore(c, &old);
     let mut expected = full.filter.clone();
-    expected[n - 18..].fill(0.0);
+    expected[lp..].fill(0.0);
     assert_eq!(b.state().filter, expected);
     b.step(&data[1500].0).unwrap();
     let after = b.state().filter;
-    assert_eq!(after[n - 18], 1.0, "started again");
+    assert_eq!(after[lp], 1.0, "started again");
     assert!(
-        (after[n - 1] - 9.81).abs() < 0.01,
+        (after[gravity] - 9.81).abs() < 0.01,
         "gravity {}",
-        after[n - 1]
+        after[gravity]
     );
     // A low-pass state that is not finite is foreign: the filter's start
     // values (the propagation is restored as it was).
     let mut bad = full.clone();
-    bad.filter[n - 10] = f64::NAN;
+    bad.filter[lp + 8] = f64::NAN;
     let restored = Estimator::restore(c, &bad).state();
     assert_eq!(restored.filter, Estimator::new(c).state().filter);
     assert_eq!(restored.propagator, full.propagator);
+}
+
+/// A level body turning about the vertical at `rate(t)` (rad/s), 200 Hz,
+/// gravity only on the accelerometer and a magnetometer that turns with it.
+fn turning(duration_s: f64, rate: impl Fn(f64) -> f64) -> Vec<ImuSample> {
+    let mut yaw = 0.0;
+    (0..=(duration_s * 200.0) as u64)
+        .map(|k| {
+            let w = rate(k as f64 / 200.0);
+            let c = conj(&from_rotation_vector(&Vec3::new(0.0, 0.0, yaw)));
+            yaw += w / 200.0;
+            ImuSample {
+                t_ns: k * 5_000_000,
+                gyro: Vec3::new(0.0, 0.0, w),
+                acc: Some(Vec3::new(0.0, 0.0, 9.81)),
+                mag: Some(rotate(&c, &MAG_WORLD)),
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn a_scale_factor_error_follows_the_net_rotation_not_the_angle_turned() {
+    // After a rest that learns the bias, the same 80 rad turned in 40 s,
+    // once one way (a vehicle circling) and once back and forth: a gyro's scale-factor error turns the heading by
+    // its fraction of the *net* rotation, so only the first one's heading
+    // variance grows with it. A model that charged the angle turned would
+    // give both the same.
+    let heading_var = |kind, data: &[ImuSample]| {
+        let mut e = Estimator::new(config(kind, true));
+        for s in data {
+            e.step(s).unwrap();
+        }
+        e.view().orientation_covariance.unwrap()[8]
+    };
+    let one_way = turning(45.0, |t| if t < 5.0 { 0.0 } else { 2.0 });
+    let back_and_forth = turning(45.0, |t| {
+        if t < 5.0 {
+            0.0
+        } else if ((t / 2.0) as u64).is_multiple_of(2) {
+            2.0
+        } else {
+            -2.0
+        }
+    });
+    let (a, b) = (
+        heading_var(EstimatorKind::Imu, &one_way),
+        heading_var(EstimatorKind::Imu, &back_and_forth),
+    );
+    assert!(
+        a > 4.0 * b,
+        "imu heading variance {a} one way vs {b} back and forth"
+    );
+    // The magnetometer's corrections take it away again.
+    let m = heading_var(EstimatorKind::Marg, &one_way);
+    assert!(m < a / 10.0, "marg {m} vs imu {a}, one way");
 }
 
 #[test]
@@ -466,7 +542,7 @@ fn an_estimator_is_a_fixed_size_value() {
     // No heap: its whole state is inline (ARCHITECTURE.md states the size).
     let size = std::mem::size_of::<Estimator>();
     eprintln!("size_of::<Estimator>() = {size} bytes");
-    assert!(size <= 1248, "{size} bytes");
+    assert!(size <= 1320, "{size} bytes");
 }
 
 #[test]
