@@ -76,22 +76,16 @@ impl BiasFilter {
         rest: bool,
         c: &ButterCoef,
     ) {
+        // H row by row (the layout of the saved low-pass state), then H b̂.
         let hb = h * self.b;
-        let x = [
-            h[(0, 0)],
-            h[(0, 1)],
-            h[(0, 2)],
-            h[(1, 0)],
-            h[(1, 1)],
-            h[(1, 2)],
-            hb.x,
-            hb.y,
-        ];
+        let mut x = [0.0; 8];
+        x[..6].copy_from_slice(h.transpose().as_slice());
+        x[6..].copy_from_slice(hb.as_slice());
         let y = LowPassN::step(lp, &x, c);
         if rest {
             return;
         }
-        let h = Matrix2x3::new(y[0], y[1], y[2], y[3], y[4], y[5]);
+        let h = Matrix2x3::from_row_slice(&y[..6]);
         let predicted = h * self.b;
         let nu = Vector2::new(y[6] - predicted.x, y[7] - predicted.y) + rate;
         self.motion_update(&h, nu);
